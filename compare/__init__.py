@@ -1,0 +1,1 @@
+"""Fits, figures, sweeps and the ``segcal`` command: where DEM meets the continuum model."""

@@ -1,0 +1,115 @@
+"""The ``segcal`` command.
+
+Each subcommand is a pair: ``_add_NAME(subparsers)`` declares its arguments and
+``_run_NAME(args)`` does the work, importing what it needs lazily so that
+``segcal --help`` stays fast. Register new subcommands in ``_COMMANDS``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+# --------------------------------------------------------------------------- solve
+def _add_solve(sub):
+    p = sub.add_parser(
+        "solve",
+        help="solve the segregation-remixing equation (6) and plot phi(z, t)",
+        description=(
+            "Solve eq. (6) in 1D on zhat in [0, 1] with no-flux walls (FiPy), print the "
+            "distance to the steady profile (7) and save a plot of phi(z, t)."
+        ),
+    )
+    p.add_argument("--S-r", dest="S_r", type=float, default=7.35, help="segregation rate S_r (default 7.35)")
+    p.add_argument("--D-r", dest="D_r", type=float, default=1.0, help="diffusion D_r (default 1)")
+    p.add_argument("--phi0", type=float, default=0.5, help="uniform initial concentration (default 0.5)")
+    p.add_argument("--t-end", type=float, default=None, help="end time (default 2 / S_r, or 0.5 / D_r if S_r = 0)")
+    p.add_argument("--n-times", type=int, default=9, help="number of output times (default 9)")
+    p.add_argument("--nz", type=int, default=200, help="number of cells (default 200)")
+    p.add_argument("--scheme", default="auto", help="convection scheme (default auto)")
+    p.add_argument("--out", default="solve.png", help="plot file (default solve.png); .nc saves the data")
+
+
+def _run_solve(args):
+    import numpy as np
+
+    from continuum import solve, steady_profile
+
+    if args.t_end is None:
+        args.t_end = 2.0 / args.S_r if args.S_r > 0 else 0.5 / max(args.D_r, 1e-12)
+    times = np.linspace(0.0, args.t_end, args.n_times)
+    phi = solve(args.S_r, args.D_r, args.phi0, times, nz=args.nz, scheme=args.scheme)
+    if args.out.endswith(".nc"):
+        phi.to_netcdf(args.out)
+    else:
+        _plot_solution(phi, args)
+    if args.D_r > 0:
+        steady = steady_profile(phi.z.values, args.phi0, args.S_r / args.D_r)
+        err = float(np.max(np.abs(phi.isel(t=-1).values - steady)))
+        print(f"P_s = {args.S_r / args.D_r:g}: max |phi(t_end) - eq. (7)| = {err:.3e}")
+    print(f"wrote {args.out}")
+
+
+def _plot_solution(phi, args):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from continuum import steady_profile
+
+    fig, ax = plt.subplots(figsize=(5, 4))
+    colors = plt.cm.viridis([i / max(phi.sizes["t"] - 1, 1) for i in range(phi.sizes["t"])])
+    for color, t in zip(colors, phi.t.values):
+        ax.plot(phi.sel(t=t).values, phi.z.values, color=color, label=f"t = {t:.3g}")
+    if args.D_r > 0:
+        ax.plot(steady_profile(phi.z.values, args.phi0, args.S_r / args.D_r), phi.z.values,
+                "k--", label="eq. (7)")
+    ax.set_xlabel(r"$\phi$ (small-particle concentration)")
+    ax.set_ylabel(r"$\hat z$")
+    ax.set_xlim(-0.02, 1.02)
+    ax.set_ylim(0, 1)
+    ax.set_title(f"eq. (6): $S_r$ = {args.S_r:g}, $D_r$ = {args.D_r:g}")
+    ax.legend(fontsize=7, loc="upper right")
+    fig.tight_layout()
+    fig.savefig(args.out, dpi=120)
+    plt.close(fig)
+
+
+# --------------------------------------------------------------------------- main
+_COMMANDS = {
+    "solve": (_add_solve, _run_solve),
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="segcal",
+        description=(
+            "Particle-size segregation in granular chute flow: DEM, coarse-graining, the "
+            "segregation-remixing equation and its calibration (Thornton et al. 2012)."
+        ),
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for add, _ in _COMMANDS.values():
+        add(sub)
+    return parser
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return 1
+    try:
+        _COMMANDS[args.command][1](args)
+    except ValueError as err:  # bad input: say what, no traceback
+        print(f"segcal {args.command}: error: {err}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,119 @@
+"""Closed-form solutions of the segregation-remixing equation (6).
+
+- ``steady_profile``: the steady state with no flux through zhat = 0 and 1 (eq. 7, Gray &
+  Chugunov 2006), written as a logistic so that it cannot overflow for any P_s.
+- ``steady_profile_mean``: its exact integral over [0, 1] (equals phi0: eq. 10).
+- ``shock_solution``: D_r = 0 from a uniform start, the kinematic shocks of Gray & Thornton
+  (2005); with x / u in place of t it is also the steady chute with uniform velocity.
+- ``diffusion_series``: S_r = 0 from a step, the cosine series of diffusion between no-flux walls.
+
+All lengths are zhat in [0, 1]; times in the units of 1 / S_r and 1 / D_r.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.special import expit
+
+from continuum._validate import check_fraction, check_nonnegative
+
+# Below this P_s, log(1 - exp(-x)) loses digits; a two-term series is exact to round-off there.
+_SMALL_PECLET = 1e-8
+
+
+def _log_ratio(phi0: np.ndarray, peclet: np.ndarray) -> np.ndarray:
+    """log[(1 - e^{-phi0 P}) / (1 - e^{-(1 - phi0) P})], finite for every P >= 0."""
+    small = peclet < _SMALL_PECLET
+    p = np.where(small, 1.0, peclet)  # keep the other branch finite
+    exact = np.log(-np.expm1(-phi0 * p)) - np.log(-np.expm1(-(1.0 - phi0) * p))
+    # log(1 - e^{-x}) = log x - x/2 + O(x^2)
+    series = np.log(phi0 / (1.0 - phi0)) - (2.0 * phi0 - 1.0) * peclet / 2.0
+    return np.where(small, series, exact)
+
+
+def steady_profile(z, phi0, peclet):
+    """Steady small-particle concentration, eq. (7) of the paper.
+
+    The printed form, ``A e^{(phi0 - z) P} / (B + A e^{(phi0 - z) P})`` with
+    ``A = 1 - e^{-phi0 P}`` and ``B = 1 - e^{-(1 - phi0) P}``, is the logistic function
+    ``expit((phi0 - z) P + log(A / B))``, evaluated here without overflow.
+
+    Parameters
+    ----------
+    z : array_like
+        Scaled height zhat in [0, 1] (eq. 9).
+    phi0 : float or array_like
+        Depth-averaged small-particle concentration, in (0, 1) (eq. 10).
+    peclet : float or array_like
+        Segregation Peclet number P_s = S_r / D_r, >= 0 (P_s = 0 gives phi = phi0).
+
+    Returns
+    -------
+    numpy.ndarray
+        phi(z), broadcast over the inputs; its mean over [0, 1] is phi0.
+    """
+    z = np.asarray(z, dtype=float)
+    phi0 = check_fraction("phi0", phi0, open_interval=True)
+    peclet = check_nonnegative("peclet", peclet)
+    return expit((phi0 - z) * peclet + _log_ratio(phi0, peclet))
+
+
+def steady_profile_mean(phi0, peclet, z_low=0.0, z_high=1.0):
+    """Exact mean of eq. (7) over [z_low, z_high] (the integral of a logistic).
+
+    With ``c = log(A / B)``: the integral of ``expit(c + (phi0 - z) P)`` dz is
+    ``-softplus(c + (phi0 - z) P) / P``. Over [0, 1] it equals phi0 (eq. 10).
+    """
+    phi0 = check_fraction("phi0", phi0, open_interval=True)
+    peclet = check_nonnegative("peclet", peclet)
+    c = _log_ratio(phi0, peclet)
+    p = np.where(peclet < _SMALL_PECLET, 1.0, peclet)
+
+    def softplus(x):
+        return np.logaddexp(0.0, x)
+
+    exact = (softplus(c + (phi0 - z_low) * p) - softplus(c + (phi0 - z_high) * p)) / p
+    exact = exact / (z_high - z_low)
+    flat = expit(c + (phi0 - 0.5 * (z_low + z_high)) * peclet)
+    return np.where(peclet < _SMALL_PECLET, flat, exact)
+
+
+def shock_solution(z, t, phi0, S_r):
+    """Pure segregation (D_r = 0) from a uniform phi0 between no-flux walls.
+
+    Two shocks start at the walls: the lower one (pure small below) rises at S_r phi0, the
+    upper one (pure large above) falls at S_r (1 - phi0) (eq. 6 with D_r = 0, the shock speed
+    of the flux S_r phi (1 - phi)). They meet at t = 1 / S_r at zhat = phi0; afterwards
+    phi = 1 below phi0 and 0 above, for good.
+
+    Parameters
+    ----------
+    z : array_like
+        zhat in [0, 1].
+    t : float
+        Time, >= 0.
+    phi0 : float
+        Uniform initial concentration in (0, 1).
+    S_r : float
+        Segregation rate, > 0.
+    """
+    z = np.asarray(z, dtype=float)
+    phi0 = float(check_fraction("phi0", phi0, open_interval=True))
+    t_meet = 1.0 / S_r
+    t = min(float(t), t_meet)
+    lower = S_r * phi0 * t
+    upper = 1.0 - S_r * (1.0 - phi0) * t
+    return np.where(z < lower, 1.0, np.where(z > upper, 0.0, phi0))
+
+
+def diffusion_series(z, t, D_r, z_step=0.5, n_terms=2000):
+    """Pure diffusion (S_r = 0) from phi = 1 below z_step and 0 above, no-flux walls.
+
+    phi(z, t) = z_step + sum_n (2 / (n pi)) sin(n pi z_step) cos(n pi z) exp(-D_r (n pi)^2 t),
+    the Fourier cosine series of the step (eigenfunctions of d2/dz2 with zero slope at 0, 1).
+    """
+    z = np.asarray(z, dtype=float)
+    n = np.arange(1, n_terms + 1)[:, None]
+    k = n * np.pi
+    coeff = 2.0 / k * np.sin(k * z_step) * np.exp(-D_r * k**2 * t)
+    return z_step + np.sum(coeff * np.cos(k * z[None, :]), axis=0)

@@ -1,0 +1,1 @@
+"""Numba DEM of bidisperse spheres in a periodic inclined box on a rough base."""
