@@ -1,3 +1,20 @@
-"""Numba DEM of bidisperse spheres in a periodic inclined box on a rough base."""
+"""Numba DEM of bidisperse spheres in a periodic inclined box on a rough base.
 
-from dem.render import render_snapshot  # noqa: E402,F401  (pyvista loads only when it renders)
+Public API: :class:`Scene` (and its parts), :class:`Simulation`, :func:`simulate`,
+:func:`simulate_particles`, :func:`build`, :func:`open_run`, :func:`read_snapshots`, and the
+errors (:class:`DemError` and subclasses). See docs/dem.md.
+"""
+
+from .contact import restitution_contact_time, spring_damping
+from .errors import (BadScene, ContactTableFull, DemError, NonFiniteState, ParticleLost,
+                     TimeStepTooLarge)
+from .scene import Base, Box, Contact, Numerics, Particles, Scene, Start, Time
+from .snapshots import Run, Snapshot, open_run, read_snapshot, read_snapshots
+
+__all__ = [
+    "Scene", "Particles", "Box", "Base", "Contact", "Time", "Start", "Numerics",
+    "Snapshot", "Run", "open_run", "read_snapshots", "read_snapshot",
+    "spring_damping", "restitution_contact_time",
+    "DemError", "TimeStepTooLarge", "NonFiniteState", "ParticleLost", "ContactTableFull", "BadScene",
+]
+
