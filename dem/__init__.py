@@ -18,3 +18,5 @@ __all__ = [
     "DemError", "TimeStepTooLarge", "NonFiniteState", "ParticleLost", "ContactTableFull", "BadScene",
 ]
 
+
+from dem.render import render_snapshot  # noqa: E402,F401  (pyvista loads only when it renders)
