@@ -77,9 +77,40 @@ def _plot_solution(phi, args):
     plt.close(fig)
 
 
+# --------------------------------------------------------------------------- render
+def _add_render(sub):
+    p = sub.add_parser(
+        "render",
+        help="off-screen snapshot of a DEM run at one time (PNG)",
+        description=(
+            "Render the particles of RUN_DIR at the stored time nearest to T with pyvista, off "
+            "screen (no display, no GPU): large orange, small blue, base grey, the inclined "
+            "periodic box outlined."
+        ),
+    )
+    p.add_argument("run_dir", metavar="RUN_DIR", help="run directory (see docs/dem.md)")
+    p.add_argument("--t", type=float, required=True, help="time in sqrt(d_s/g); the nearest snapshot is drawn")
+    p.add_argument("--out", default="snapshot.png", help="PNG file (default snapshot.png)")
+    p.add_argument("--size", default="1200x720", help="image WIDTHxHEIGHT in pixels (default 1200x720)")
+    p.add_argument("--style", default="auto", choices=("auto", "spheres", "points"),
+                   help="sphere meshes, points_gaussian imposters, or auto by particle count")
+
+
+def _run_render(args):
+    from dem.render import render_run
+
+    try:
+        width, height = (int(v) for v in args.size.lower().split("x"))
+    except ValueError:
+        raise ValueError(f"--size must be WIDTHxHEIGHT, e.g. 1200x720, got {args.size!r}") from None
+    _, t = render_run(args.run_dir, args.t, out=args.out, window_size=(width, height), style=args.style)
+    print(f"wrote {args.out} (t = {t:g})")
+
+
 # --------------------------------------------------------------------------- main
 _COMMANDS = {
     "solve": (_add_solve, _run_solve),
+    "render": (_add_render, _run_render),
 }
 
 

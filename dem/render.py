@@ -116,7 +116,7 @@ def render_snapshot(positions, diameters, small, box, inclination=25.0, *, fixed
     inclination : float, optional
         Slope angle theta in degrees, in [0, 90); the picture is rotated by it (default 25).
     fixed : array_like of bool, shape (N,), optional
-        True for fixed base particles, drawn grey whatever their size.
+        True for fixed base particles, drawn grey whatever their size or ``small``.
     out : str or path, optional
         Write the image here (PNG). Parent folders are created.
     title : str, optional
@@ -182,6 +182,42 @@ def render_snapshot(positions, diameters, small, box, inclination=25.0, *, fixed
     if out is not None:
         _write_png(out, image)
     return np.asarray(image, dtype=np.uint8)
+
+
+def render_run(run_dir, t, *, out=None, title="auto", **render_kw):
+    """Render the snapshot of a run directory nearest to time ``t`` (``segcal render``).
+
+    Parameters
+    ----------
+    run_dir : str or path
+        A run directory (docs/dem.md, "Run directory format"), read with ``dem.open_run``.
+    t : float
+        Time [sqrt(d_s/g)]; the nearest stored snapshot is drawn.
+    out : str or path, optional
+        PNG to write.
+    title : str or None, optional
+        ``"auto"`` (default) writes ``t = ...`` with the snapshot's own time; None, none.
+    **render_kw
+        Passed to :func:`render_snapshot` (``window_size``, ``style``, ``resolution``, ...).
+
+    Returns
+    -------
+    image : numpy.ndarray, shape (height, width, 3), uint8
+    t : float
+        The time of the snapshot drawn.
+    """
+    from dem.snapshots import open_run
+
+    t = float(t)
+    if not np.isfinite(t):
+        raise ValueError(f"t must be a finite time, got {t}")
+    snap = open_run(run_dir).at(t)
+    if title == "auto":
+        title = f"t = {snap.t:.4g}"
+    image = render_snapshot(snap.positions, snap.diameters, snap.small,
+                            (snap.box_length, snap.box_width), snap.inclination,
+                            fixed=snap.fixed, out=out, title=title, **render_kw)
+    return image, float(snap.t)
 
 
 def _rotation_y(inclination_deg):
