@@ -11,8 +11,9 @@ Positions are in the box frame (x down-slope, y across, z normal to the base) an
 rotated by the inclination, so the chute slopes down to the right as in the laboratory.
 
 Glyphs: below ``GLYPH_LIMIT`` particles every sphere is a mesh (resolution by count); above
-it, ``points_gaussian`` sphere imposters with a per-point radius, which cost about a tenth
-(ENVIRONMENT.md: 10k spheres at 1024 x 768, resolution 8: 2.1 s; imposters: 0.6 s).
+it, ``points_gaussian`` sphere imposters with a per-point radius, about 0.3 s a frame up to
+50,000 particles (measured here at 1200 x 720; sphere meshes at resolution 8: 1.0 s for
+5,600 particles, 2.6 s for 20,000).
 """
 
 from __future__ import annotations
@@ -37,12 +38,14 @@ _STYLES = ("auto", "spheres", "points")
 def glyph_resolution(n_particles: int) -> int:
     """Sphere mesh resolution (theta and phi divisions) for ``n_particles`` glyphs.
 
-    Fine spheres for a few particles, coarse ones for many, so a frame stays near a second
-    or two on a 2-core CPU: 24 up to 1,000 particles, 12 up to 5,000, 8 above.
+    Fine spheres for a few particles, coarse ones for many, so a frame stays within about
+    a second or two on a 2-core CPU (measured at 1200 x 720, llvmpipe): 16 up to 1,000
+    particles (1.1 s), 12 up to 3,000, 8 above (5,600: 1.0-1.3 s; 10,000: 1.7 s;
+    20,000: 2.6 s).
     """
     if n_particles <= 1_000:
-        return 24
-    if n_particles <= 5_000:
+        return 16
+    if n_particles <= 3_000:
         return 12
     return 8
 

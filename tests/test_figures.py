@@ -126,6 +126,17 @@ def test_fig4_data_fit_and_band(tmp_path):
         assert ax.get_xlim() == (0.0, 1.0) and ax.get_ylim() == (0.0, 1.0)
 
 
+def test_fig4_fit_as_an_object():
+    from types import SimpleNamespace
+
+    zhat = np.linspace(0, 1, 11)
+    fit = SimpleNamespace(peclet=4.0, ci95=(3.5, 4.5), phi0=0.5, residuals=np.zeros(11))
+    fig = fig4_profiles.plot({1.4: {"zhat": zhat, "phi": steady_profile(zhat, 0.5, 4.0), "fit": fit}})
+    lines = fig.axes[0].get_lines()
+    assert len(lines) == 4
+    np.testing.assert_allclose(lines[1].get_xdata(), steady_profile(lines[1].get_ydata(), 0.5, 4.0))
+
+
 def test_fig4_ci_forms():
     rec = {"peclet": 5.0, "ci95": 0.5}
     assert fig4_profiles.confidence_interval(rec) == (4.5, 5.5)

@@ -55,9 +55,9 @@ def plot(profiles, *, out_dir=None, ncols=5):
         Size ratio d_l / d_s (>= 1) -> a record with ``"zhat"`` (1D, scaled height) and
         ``"phi"`` (same length, in [0, 1]) from the DEM, and the fit: ``"peclet"`` (P_s >= 0),
         ``"phi0"`` (in (0, 1)) and optionally ``"ci95"`` ((low, high) or a half-width; or
-        ``"peclet_ci_low"`` and ``"peclet_ci_high"``). A dict, an ``xarray.Dataset`` (``phi``
-        on coordinate ``zhat``, the fit in variables or attributes are read with ``[]``),
-        or a fit result object with those attributes merged in a dict all work.
+        ``"peclet_ci_low"`` and ``"peclet_ci_high"``). The fit may instead sit under
+        ``"fit"`` as any object with those fields or attributes, e.g. the result of
+        ``compare.fit.fit_peclet``: ``{"zhat": zhat, "phi": phi, "fit": result}``.
     out_dir : str or path, optional
         Write ``fig4_profiles.png`` and ``.pdf`` there.
     ncols : int, optional
@@ -82,8 +82,10 @@ def plot(profiles, *, out_dir=None, ncols=5):
         zhat = array(record, "zhat", label=f"{label}['zhat']")
         phi = array(record, "phi", label=f"{label}['phi']")
         check_same_length(label, zhat, phi)
-        peclet = float(field(record, "peclet"))
-        phi0 = float(field(record, "phi0"))
+        fit = field(record, "fit", None)
+        fit = record if fit is None else fit
+        peclet = float(field(fit, "peclet"))
+        phi0 = float(field(fit, "phi0"))
         if not (np.isfinite(peclet) and peclet >= 0):
             raise ValueError(f"{label} peclet must be >= 0, got {peclet}")
         if not 0.0 < phi0 < 1.0:
@@ -91,7 +93,7 @@ def plot(profiles, *, out_dir=None, ncols=5):
         ax.plot(phi, zhat, color=COLORS["data"], lw=1.5, label="DEM")
         ax.plot(steady_profile(_Z_MODEL, phi0, peclet), _Z_MODEL, color=COLORS["fit"], lw=1.3,
                 label="eq. (7) fit")
-        ci = confidence_interval(record, label)
+        ci = confidence_interval(fit, label)
         if ci is not None:
             lo, hi = model_band(phi0, *ci)
             ax.plot(lo, _Z_MODEL, color=COLORS["fit"], ls=":", lw=1, label="95% CI")
