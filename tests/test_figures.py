@@ -50,6 +50,17 @@ def test_fig2_missing_panel_is_empty_and_render_images_renders(tmp_path):
     assert [len(ax.get_images()) for ax in fig.axes] == [1, 0, 0, 1]
 
 
+def test_fig2_render_images_from_a_dem_snapshot():
+    from types import SimpleNamespace
+
+    snap = SimpleNamespace(positions=np.array([[1.0, 1.0, 1.0], [3.0, 1.0, 2.5], [2.0, 1.0, 0.0]]),
+                           diameters=np.array([1.0, 2.0, 1.0]), species=np.array([0, 1, 2]),
+                           small=np.array([True, False, False]), fixed=np.array([False, False, True]),
+                           box_length=5.0, box_width=2.0, inclination=25.0)
+    images = fig2_snapshots.render_images({(2.0, 1.0): snap}, window_size=(64, 48), style="points")
+    assert images[(2.0, 1.0)].shape == (48, 64, 3) and images[(2.0, 1.0)].std() > 0
+
+
 def test_fig2_bad_input():
     with pytest.raises(ValueError, match="images"):
         fig2_snapshots.plot({})

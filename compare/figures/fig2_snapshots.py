@@ -20,9 +20,10 @@ def render_images(snapshots, **render_kw):
 
     Parameters
     ----------
-    snapshots : Mapping[(float, float), Mapping]
-        (size ratio, time) -> keyword arguments of ``dem.render_snapshot``: ``positions``,
-        ``diameters``, ``small``, ``box`` and optionally ``inclination``, ``fixed``.
+    snapshots : Mapping[(float, float), Mapping or dem.Snapshot]
+        (size ratio, time) -> keyword arguments of ``dem.render_snapshot`` (``positions``,
+        ``diameters``, ``small``, ``box`` and optionally ``inclination``, ``fixed``), or a
+        ``dem.Snapshot`` as read from a run directory (``dem.open_run(run_dir).at(t)``).
     **render_kw
         Passed to every call (e.g. ``window_size``, ``style``).
 
@@ -33,7 +34,16 @@ def render_images(snapshots, **render_kw):
     """
     from dem.render import render_snapshot
 
-    return {key: render_snapshot(**{**dict(snap), **render_kw}) for key, snap in snapshots.items()}
+    return {key: render_snapshot(**{**_snapshot_kwargs(snap), **render_kw})
+            for key, snap in snapshots.items()}
+
+
+def _snapshot_kwargs(snap):
+    if hasattr(snap, "positions") and hasattr(snap, "species"):  # a dem.Snapshot
+        return dict(positions=snap.positions, diameters=snap.diameters, small=snap.small,
+                    box=(snap.box_length, snap.box_width), inclination=snap.inclination,
+                    fixed=snap.fixed)
+    return dict(snap)
 
 
 def _check_image(key, image):
