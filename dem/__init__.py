@@ -20,3 +20,8 @@ __all__ = [
 
 
 from dem.render import render_snapshot  # noqa: E402,F401  (pyvista loads only when it renders)
+
+from .build import ParticleSet, build  # noqa: E402
+from .simulate import Simulation, Trajectory, set_threads, simulate, simulate_particles  # noqa: E402
+
+__all__ += ["build", "ParticleSet", "Simulation", "Trajectory", "simulate", "simulate_particles", "set_threads"]

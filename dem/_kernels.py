@@ -1,0 +1,921 @@
+"""Numba kernels of the DEM: neighbour lists, contact forces (section 2, eqs. 1-2), Velocity-Verlet.
+
+Every function takes plain arrays and numbers and returns an int status (never raises).
+Particles are stored flowing first (indices ``0 .. n_flow-1``), then the fixed base.
+
+Neighbour list: a half list in CSR form by the flowing particle ``i``: row ``i`` holds the
+``j > i`` (flowing) or fixed ``j`` within ``r_i + r_j + skin`` (minimum image in x and y),
+built from a cell grid and rebuilt when a particle would move more than ``skin / 2`` from
+where it was at the last build. The tangential spring ``delta_t`` of each pair (``hist``) is
+carried over to the new list by looking the pair up in the old one.
+
+Forces on the pair (i, j), normal n = (r_i - r_j) / |r_i - r_j|, overlap delta (section 2)::
+
+    f_n = k_n delta n - gamma_n v_n
+    v_t = v_ij - (v_ij . n) n - (a_i' w_i + a_j' w_j) x n,    a' = r - delta / 2
+    f_t = -k_t delta_t - gamma_t v_t,   |f_t| <= mu |f_n| (delta_t truncated to match)
+    d delta_t / dt = v_t - (delta_t . v_ij) n / r                          (eq. 1)
+
+``delta_t`` is advanced by explicit Euler on eq. (1) and, before use, its residual normal
+component (O(dt^2)) is rotated away at constant length. Translation: Velocity-Verlet (half
+kick, drift, force, half kick); rotation the same half-kick scheme (second order; the paper
+used forward Euler).
+
+Status codes: see ``OK`` ... below; ``info`` (float64 array) carries the details.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+OK = 0
+TABLE_FULL = 1        # info[0] = rows needed in the neighbour table
+OVERLAP = 2           # info[0] = overlap / smaller diameter, info[1] = i, info[2] = j, info[3] = overlap
+NONFINITE = 3         # info[1] = particle
+LOST = 4              # info[1] = particle, info[2] = its z
+TOO_FAST = 5          # info[0] = one-step displacement, info[1] = particle
+
+MODEL_NORMAL, MODEL_TDISS, MODEL_FRICTION = 0, 1, 2
+
+# params (float64 array) layout
+P_DT, P_KN, P_GN, P_KT, P_GT, P_MU, P_L, P_W, P_GX, P_GY, P_GZ, P_SKIN, P_WALL, P_WALLZ, P_MAXOV, P_LOSTZ = range(16)
+N_PARAMS = 16
+# istate (int64 array) layout
+I_STEP, I_REBUILD, I_NBUILDS, I_NPAIRS = range(4)
+N_ISTATE = 4
+
+
+# ----------------------------------------------------------------------------- neighbour list
+@njit(cache=True)
+def _cell_grid(pos, n_total, L, W, cs):
+    nx = min(max(1, int(L // cs)), 256)
+    ny = min(max(1, int(W // cs)), 256)
+    zmin = pos[0, 2]
+    zmax = pos[0, 2]
+    for i in range(n_total):
+        z = pos[i, 2]
+        if z < zmin:
+            zmin = z
+        if z > zmax:
+            zmax = z
+    nz = min(int((zmax - zmin) // cs) + 1, 4096)
+    return nx, ny, nz, L / nx, W / ny, zmin
+
+
+@njit(cache=True)
+def _cell_sort(pos, n_total, nx, ny, nz, cx, cy, cs, zmin):
+    """Counting sort of particles into cells; stable, so deterministic."""
+    ncell = nx * ny * nz
+    cell_of = np.empty(n_total, np.int64)
+    counts = np.zeros(ncell + 1, np.int64)
+    for i in range(n_total):
+        ix = min(int(pos[i, 0] / cx), nx - 1)
+        iy = min(int(pos[i, 1] / cy), ny - 1)
+        iz = min(int((pos[i, 2] - zmin) / cs), nz - 1)
+        c = (iz * ny + iy) * nx + ix
+        cell_of[i] = c
+        counts[c + 1] += 1
+    for c in range(ncell):
+        counts[c + 1] += counts[c]
+    fill = counts[:-1].copy()
+    order = np.empty(n_total, np.int64)
+    for i in range(n_total):
+        c = cell_of[i]
+        order[fill[c]] = i
+        fill[c] += 1
+    return cell_of, counts, order
+
+
+@njit(cache=True)
+def _neigh_row(i, pos, radius, n_flow, L, W, skin, nx, ny, nz, cx, cy, cs, zmin,
+               cell_of, cstart, order, out, write, base):
+    """Count (write=False) or write (write=True, from out[base]) the row of particle i."""
+    c = cell_of[i]
+    ix = c % nx
+    iy = (c // nx) % ny
+    iz = c // (nx * ny)
+    xi = pos[i, 0]
+    yi = pos[i, 1]
+    zi = pos[i, 2]
+    ri = radius[i]
+    hL = 0.5 * L
+    hW = 0.5 * W
+    nxs = 3 if nx >= 3 else nx
+    nys = 3 if ny >= 3 else ny
+    n = 0
+    for dz in range(-1, 2):
+        jz = iz + dz
+        if jz < 0 or jz >= nz:
+            continue
+        for b in range(nys):
+            jy = (iy - 1 + b) % ny if ny >= 3 else b
+            for a in range(nxs):
+                jx = (ix - 1 + a) % nx if nx >= 3 else a
+                cc = (jz * ny + jy) * nx + jx
+                for q in range(cstart[cc], cstart[cc + 1]):
+                    j = order[q]
+                    if j <= i and j < n_flow:
+                        continue
+                    if j == i:
+                        continue
+                    dx = xi - pos[j, 0]
+                    if dx > hL:
+                        dx -= L
+                    elif dx < -hL:
+                        dx += L
+                    dy = yi - pos[j, 1]
+                    if dy > hW:
+                        dy -= W
+                    elif dy < -hW:
+                        dy += W
+                    dzz = zi - pos[j, 2]
+                    rc = ri + radius[j] + skin
+                    if dx * dx + dy * dy + dzz * dzz < rc * rc:
+                        if write:
+                            out[base + n] = j
+                        n += 1
+    return n
+
+
+@njit(cache=True, parallel=True)
+def _count_rows(pos, radius, n_flow, L, W, skin, nx, ny, nz, cx, cy, cs, zmin, cell_of, cstart, order, counts):
+    dummy = np.empty(0, np.int64)
+    for i in prange(n_flow):
+        counts[i] = _neigh_row(i, pos, radius, n_flow, L, W, skin, nx, ny, nz, cx, cy, cs, zmin,
+                               cell_of, cstart, order, dummy, False, 0)
+
+
+@njit(cache=True, parallel=True)
+def _fill_rows(pos, radius, n_flow, L, W, skin, nx, ny, nz, cx, cy, cs, zmin, cell_of, cstart, order,
+               nl_start, nl_j):
+    for i in prange(n_flow):
+        _neigh_row(i, pos, radius, n_flow, L, W, skin, nx, ny, nz, cx, cy, cs, zmin,
+                   cell_of, cstart, order, nl_j, True, nl_start[i])
+
+
+@njit(cache=True, parallel=True)
+def _carry_history(n_flow, old_start, old_j, old_hist, nl_start, nl_j, hist):
+    for i in prange(n_flow):
+        a0 = old_start[i]
+        a1 = old_start[i + 1]
+        for k in range(nl_start[i], nl_start[i + 1]):
+            j = nl_j[k]
+            hist[k, 0] = 0.0
+            hist[k, 1] = 0.0
+            hist[k, 2] = 0.0
+            for q in range(a0, a1):
+                if old_j[q] == j:
+                    hist[k, 0] = old_hist[q, 0]
+                    hist[k, 1] = old_hist[q, 1]
+                    hist[k, 2] = old_hist[q, 2]
+                    break
+
+
+@njit(cache=True)
+def _build_reverse(n_flow, nl_start, nl_j, rev_start, rev_pair):
+    """For each flowing j, the pairs where it is the second particle (ascending pair index)."""
+    for p in range(n_flow + 1):
+        rev_start[p] = 0
+    m = nl_start[n_flow]
+    for k in range(m):
+        j = nl_j[k]
+        if j < n_flow:
+            rev_start[j + 1] += 1
+    for p in range(n_flow):
+        rev_start[p + 1] += rev_start[p]
+    fill = rev_start[:n_flow].copy()
+    for i in range(n_flow):
+        for k in range(nl_start[i], nl_start[i + 1]):
+            j = nl_j[k]
+            if j < n_flow:
+                rev_pair[fill[j]] = k
+                fill[j] += 1
+
+
+@njit(cache=True)
+def rebuild(pos, radius, n_flow, n_total, params, nl_start, nl_j, hist, rev_start, rev_pair,
+            scratch_start, scratch_j, scratch_hist, x_ref, carry, info):
+    """Rebuild the neighbour list from the current positions (wrapping them into the box).
+
+    Returns OK, or TABLE_FULL (nothing modified; ``info[0]`` = entries needed).
+    """
+    L = params[P_L]
+    W = params[P_W]
+    skin = params[P_SKIN]
+    rmax = 0.0
+    for i in range(n_total):
+        if radius[i] > rmax:
+            rmax = radius[i]
+    cs = 2.0 * rmax + skin
+    # wrap into the box first on a copy of x, y (nothing is modified before the count succeeds)
+    wx = np.empty((n_total, 3))
+    for i in range(n_total):
+        x = pos[i, 0] - L * math.floor(pos[i, 0] / L)
+        y = pos[i, 1] - W * math.floor(pos[i, 1] / W)
+        if x >= L:
+            x -= L
+        if y >= W:
+            y -= W
+        wx[i, 0] = x
+        wx[i, 1] = y
+        wx[i, 2] = pos[i, 2]
+    nx, ny, nz, cx, cy, zmin = _cell_grid(wx, n_total, L, W, cs)
+    cell_of, cstart, order = _cell_sort(wx, n_total, nx, ny, nz, cx, cy, cs, zmin)
+    counts = np.empty(n_flow, np.int64)
+    _count_rows(wx, radius, n_flow, L, W, skin, nx, ny, nz, cx, cy, cs, zmin, cell_of, cstart, order, counts)
+    total = 0
+    for i in range(n_flow):
+        total += counts[i]
+    if total > nl_j.shape[0]:
+        info[0] = total
+        return TABLE_FULL
+    m_old = nl_start[n_flow]
+    if carry:
+        for i in range(n_flow + 1):
+            scratch_start[i] = nl_start[i]
+        for k in range(m_old):
+            scratch_j[k] = nl_j[k]
+            scratch_hist[k, 0] = hist[k, 0]
+            scratch_hist[k, 1] = hist[k, 1]
+            scratch_hist[k, 2] = hist[k, 2]
+    nl_start[0] = 0
+    for i in range(n_flow):
+        nl_start[i + 1] = nl_start[i] + counts[i]
+    _fill_rows(wx, radius, n_flow, L, W, skin, nx, ny, nz, cx, cy, cs, zmin, cell_of, cstart, order,
+               nl_start, nl_j)
+    if carry:
+        _carry_history(n_flow, scratch_start, scratch_j, scratch_hist, nl_start, nl_j, hist)
+    else:
+        for k in range(total):
+            hist[k, 0] = 0.0
+            hist[k, 1] = 0.0
+            hist[k, 2] = 0.0
+    _build_reverse(n_flow, nl_start, nl_j, rev_start, rev_pair)
+    for i in range(n_total):
+        pos[i, 0] = wx[i, 0]
+        pos[i, 1] = wx[i, 1]
+    for i in range(n_flow):
+        x_ref[i, 0] = pos[i, 0]
+        x_ref[i, 1] = pos[i, 1]
+        x_ref[i, 2] = pos[i, 2]
+    return OK
+
+
+# ----------------------------------------------------------------------------- forces
+@njit(cache=True, parallel=True)
+def _forces_normal(pos, vel, radius, n_flow, params, nl_start, nl_j, pf, acc_row, wall_f, ovr, ovk):
+    """Normal spring-dashpot only: per-pair force pf (on i from j), row sums into acc_row."""
+    L = params[P_L]
+    W = params[P_W]
+    hL = 0.5 * L
+    hW = 0.5 * W
+    kn = params[P_KN]
+    gn = params[P_GN]
+    wall = params[P_WALL] != 0.0
+    wz = params[P_WALLZ]
+    for i in prange(n_flow):
+        xi = pos[i, 0]
+        yi = pos[i, 1]
+        zi = pos[i, 2]
+        vxi = vel[i, 0]
+        vyi = vel[i, 1]
+        vzi = vel[i, 2]
+        ri = radius[i]
+        fx = 0.0
+        fy = 0.0
+        fz = 0.0
+        worst = 0.0
+        wk = -1
+        for k in range(nl_start[i], nl_start[i + 1]):
+            j = nl_j[k]
+            dx = xi - pos[j, 0]
+            if dx > hL:
+                dx -= L
+            elif dx < -hL:
+                dx += L
+            dy = yi - pos[j, 1]
+            if dy > hW:
+                dy -= W
+            elif dy < -hW:
+                dy += W
+            dz = zi - pos[j, 2]
+            R = ri + radius[j]
+            r2 = dx * dx + dy * dy + dz * dz
+            if r2 >= R * R:
+                pf[k, 0] = 0.0
+                pf[k, 1] = 0.0
+                pf[k, 2] = 0.0
+                continue
+            r = math.sqrt(r2)
+            inv = 1.0 / r
+            nx_ = dx * inv
+            ny_ = dy * inv
+            nz_ = dz * inv
+            delta = R - r
+            rat = delta / (2.0 * min(ri, radius[j]))
+            if rat > worst:
+                worst = rat
+                wk = k
+            vn = (vxi - vel[j, 0]) * nx_ + (vyi - vel[j, 1]) * ny_ + (vzi - vel[j, 2]) * nz_
+            fn = kn * delta - gn * vn
+            gx = fn * nx_
+            gy = fn * ny_
+            gz = fn * nz_
+            pf[k, 0] = gx
+            pf[k, 1] = gy
+            pf[k, 2] = gz
+            fx += gx
+            fy += gy
+            fz += gz
+        wall_f[i, 0] = 0.0
+        wall_f[i, 1] = 0.0
+        wall_f[i, 2] = 0.0
+        if wall:
+            h = zi - wz
+            if h < ri:
+                delta = ri - h
+                fn = kn * delta - gn * vzi
+                wall_f[i, 2] = fn
+                fz += fn
+                rat = delta / (2.0 * ri)
+                if rat > worst:
+                    worst = rat
+                    wk = -2
+        acc_row[i, 0] = fx
+        acc_row[i, 1] = fy
+        acc_row[i, 2] = fz
+        ovr[i] = worst
+        ovk[i] = wk
+
+
+@njit(cache=True, parallel=True)
+def _forces_rot(model, pos, vel, omega, radius, n_flow, params, nl_start, nl_j, hist, wall_hist,
+                pf, pti, ptj, acc_row, tq_row, wall_f, ovr, ovk):
+    """Normal + tangential forces and torques (model 1: dashpot only; model 2: spring, eq. 1)."""
+    L = params[P_L]
+    W = params[P_W]
+    hL = 0.5 * L
+    hW = 0.5 * W
+    dt = params[P_DT]
+    kn = params[P_KN]
+    gn = params[P_GN]
+    kt = params[P_KT]
+    gt = params[P_GT]
+    mu = params[P_MU]
+    wall = params[P_WALL] != 0.0
+    wz = params[P_WALLZ]
+    fric = model == MODEL_FRICTION
+    for i in prange(n_flow):
+        xi = pos[i, 0]
+        yi = pos[i, 1]
+        zi = pos[i, 2]
+        vxi = vel[i, 0]
+        vyi = vel[i, 1]
+        vzi = vel[i, 2]
+        wxi = omega[i, 0]
+        wyi = omega[i, 1]
+        wzi = omega[i, 2]
+        ri = radius[i]
+        fx = 0.0
+        fy = 0.0
+        fz = 0.0
+        tx = 0.0
+        ty = 0.0
+        tz = 0.0
+        worst = 0.0
+        wk = -1
+        nk = nl_start[i + 1] - nl_start[i] + 1
+        for kk in range(nk):
+            last = kk == nk - 1
+            if last:
+                # the flat wall, as a partner of infinite mass at rest
+                if not wall:
+                    continue
+                h = zi - wz
+                if h >= ri:
+                    wall_hist[i, 0] = 0.0
+                    wall_hist[i, 1] = 0.0
+                    wall_hist[i, 2] = 0.0
+                    wall_f[i, 0] = 0.0
+                    wall_f[i, 1] = 0.0
+                    wall_f[i, 2] = 0.0
+                    continue
+                nx_ = 0.0
+                ny_ = 0.0
+                nz_ = 1.0
+                r = h
+                delta = ri - h
+                rj = 0.0
+                ddx = vxi
+                ddy = vyi
+                ddz = vzi
+                wxj = 0.0
+                wyj = 0.0
+                wzj = 0.0
+                rat = delta / (2.0 * ri)
+                if rat > worst:
+                    worst = rat
+                    wk = -2
+                ajp = 0.0
+                k = -1
+            else:
+                k = nl_start[i] + kk
+                j = nl_j[k]
+                dx = xi - pos[j, 0]
+                if dx > hL:
+                    dx -= L
+                elif dx < -hL:
+                    dx += L
+                dy = yi - pos[j, 1]
+                if dy > hW:
+                    dy -= W
+                elif dy < -hW:
+                    dy += W
+                dz = zi - pos[j, 2]
+                rj = radius[j]
+                R = ri + rj
+                r2 = dx * dx + dy * dy + dz * dz
+                if r2 >= R * R:
+                    pf[k, 0] = 0.0
+                    pf[k, 1] = 0.0
+                    pf[k, 2] = 0.0
+                    pti[k, 0] = 0.0
+                    pti[k, 1] = 0.0
+                    pti[k, 2] = 0.0
+                    ptj[k, 0] = 0.0
+                    ptj[k, 1] = 0.0
+                    ptj[k, 2] = 0.0
+                    if fric:
+                        hist[k, 0] = 0.0
+                        hist[k, 1] = 0.0
+                        hist[k, 2] = 0.0
+                    continue
+                r = math.sqrt(r2)
+                inv = 1.0 / r
+                nx_ = dx * inv
+                ny_ = dy * inv
+                nz_ = dz * inv
+                delta = R - r
+                rat = delta / (2.0 * min(ri, rj))
+                if rat > worst:
+                    worst = rat
+                    wk = k
+                ddx = vxi - vel[j, 0]
+                ddy = vyi - vel[j, 1]
+                ddz = vzi - vel[j, 2]
+                wxj = omega[j, 0]
+                wyj = omega[j, 1]
+                wzj = omega[j, 2]
+                ajp = rj - 0.5 * delta
+            aip = ri - 0.5 * delta
+            vn = ddx * nx_ + ddy * ny_ + ddz * nz_
+            fn = kn * delta - gn * vn
+            # tangential relative velocity at the contact point
+            sx = aip * wxi + ajp * wxj
+            sy = aip * wyi + ajp * wyj
+            sz = aip * wzi + ajp * wzj
+            vtx = ddx - vn * nx_ - (sy * nz_ - sz * ny_)
+            vty = ddy - vn * ny_ - (sz * nx_ - sx * nz_)
+            vtz = ddz - vn * nz_ - (sx * ny_ - sy * nx_)
+            fmax = mu * abs(fn)
+            if fric:
+                if last:
+                    hx = wall_hist[i, 0]
+                    hy = wall_hist[i, 1]
+                    hz = wall_hist[i, 2]
+                else:
+                    hx = hist[k, 0]
+                    hy = hist[k, 1]
+                    hz = hist[k, 2]
+                # rotate the spring into the current tangent plane at constant length
+                hn = hx * nx_ + hy * ny_ + hz * nz_
+                if hn != 0.0:
+                    h2 = hx * hx + hy * hy + hz * hz
+                    hx -= hn * nx_
+                    hy -= hn * ny_
+                    hz -= hn * nz_
+                    p2 = hx * hx + hy * hy + hz * hz
+                    if p2 > 0.0:
+                        sc = math.sqrt(h2 / p2)
+                        hx *= sc
+                        hy *= sc
+                        hz *= sc
+                ftx = -kt * hx - gt * vtx
+                fty = -kt * hy - gt * vty
+                ftz = -kt * hz - gt * vtz
+                ft2 = ftx * ftx + fty * fty + ftz * ftz
+                if ft2 > fmax * fmax:
+                    sc = fmax / math.sqrt(ft2)
+                    ftx *= sc
+                    fty *= sc
+                    ftz *= sc
+                    if kt > 0.0:
+                        hx = -(ftx + gt * vtx) / kt
+                        hy = -(fty + gt * vty) / kt
+                        hz = -(ftz + gt * vtz) / kt
+                # eq. (1): d delta/dt = v_t - (delta . v_ij) r_ij / r^2
+                dv = (hx * ddx + hy * ddy + hz * ddz) / r
+                hx += dt * (vtx - dv * nx_)
+                hy += dt * (vty - dv * ny_)
+                hz += dt * (vtz - dv * nz_)
+                if last:
+                    wall_hist[i, 0] = hx
+                    wall_hist[i, 1] = hy
+                    wall_hist[i, 2] = hz
+                else:
+                    hist[k, 0] = hx
+                    hist[k, 1] = hy
+                    hist[k, 2] = hz
+            else:
+                ftx = -gt * vtx
+                fty = -gt * vty
+                ftz = -gt * vtz
+                ft2 = ftx * ftx + fty * fty + ftz * ftz
+                if ft2 > fmax * fmax:
+                    sc = fmax / math.sqrt(ft2)
+                    ftx *= sc
+                    fty *= sc
+                    ftz *= sc
+            gx = fn * nx_ + ftx
+            gy = fn * ny_ + fty
+            gz = fn * nz_ + ftz
+            # torque n x f_t scaled by -a'
+            cx_ = ny_ * ftz - nz_ * fty
+            cy_ = nz_ * ftx - nx_ * ftz
+            cz_ = nx_ * fty - ny_ * ftx
+            fx += gx
+            fy += gy
+            fz += gz
+            tx -= aip * cx_
+            ty -= aip * cy_
+            tz -= aip * cz_
+            if last:
+                wall_f[i, 0] = gx
+                wall_f[i, 1] = gy
+                wall_f[i, 2] = gz
+            else:
+                pf[k, 0] = gx
+                pf[k, 1] = gy
+                pf[k, 2] = gz
+                pti[k, 0] = -aip * cx_
+                pti[k, 1] = -aip * cy_
+                pti[k, 2] = -aip * cz_
+                ptj[k, 0] = -ajp * cx_
+                ptj[k, 1] = -ajp * cy_
+                ptj[k, 2] = -ajp * cz_
+        acc_row[i, 0] = fx
+        acc_row[i, 1] = fy
+        acc_row[i, 2] = fz
+        tq_row[i, 0] = tx
+        tq_row[i, 1] = ty
+        tq_row[i, 2] = tz
+        ovr[i] = worst
+        ovk[i] = wk
+
+
+# ----------------------------------------------------------------------------- integration
+@njit(cache=True, parallel=True)
+def _kick_drift(rot, pos, vel, omega, acc, alpha, n_flow, dt):
+    h = 0.5 * dt
+    for i in prange(n_flow):
+        for c in range(3):
+            v = vel[i, c] + h * acc[i, c]
+            vel[i, c] = v
+            pos[i, c] = pos[i, c] + dt * v
+        if rot:
+            for c in range(3):
+                omega[i, c] = omega[i, c] + h * alpha[i, c]
+
+
+@njit(cache=True, parallel=True)
+def _gather_kick(rot, n_flow, params, pf, ptj, rev_start, rev_pair, acc_row, tq_row,
+                 inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2, kick):
+    """Total force on each flowing particle (own row + rows where it is j), then the half kick.
+
+    Also writes disp2[i] = |x_i(next step) - x_ref_i|^2, the displacement the next drift
+    would give (used to decide the next rebuild), computed exactly as the drift will.
+    """
+    dt = params[P_DT]
+    h = 0.5 * dt
+    gx = params[P_GX]
+    gy = params[P_GY]
+    gz = params[P_GZ]
+    for i in prange(n_flow):
+        fx = acc_row[i, 0]
+        fy = acc_row[i, 1]
+        fz = acc_row[i, 2]
+        for q in range(rev_start[i], rev_start[i + 1]):
+            k = rev_pair[q]
+            fx -= pf[k, 0]
+            fy -= pf[k, 1]
+            fz -= pf[k, 2]
+        im = inv_mass[i]
+        ax = fx * im + gx
+        ay = fy * im + gy
+        az = fz * im + gz
+        acc[i, 0] = ax
+        acc[i, 1] = ay
+        acc[i, 2] = az
+        vx = vel[i, 0] + kick * ax
+        vy = vel[i, 1] + kick * ay
+        vz = vel[i, 2] + kick * az
+        vel[i, 0] = vx
+        vel[i, 1] = vy
+        vel[i, 2] = vz
+        if rot:
+            tx = tq_row[i, 0]
+            ty = tq_row[i, 1]
+            tz = tq_row[i, 2]
+            for q in range(rev_start[i], rev_start[i + 1]):
+                k = rev_pair[q]
+                tx += ptj[k, 0]
+                ty += ptj[k, 1]
+                tz += ptj[k, 2]
+            ii = inv_inertia[i]
+            alpha[i, 0] = tx * ii
+            alpha[i, 1] = ty * ii
+            alpha[i, 2] = tz * ii
+            omega[i, 0] = omega[i, 0] + kick * alpha[i, 0]
+            omega[i, 1] = omega[i, 1] + kick * alpha[i, 1]
+            omega[i, 2] = omega[i, 2] + kick * alpha[i, 2]
+        # the next drift, as _kick_drift will compute it
+        ex = pos[i, 0] + dt * (vx + h * ax) - x_ref[i, 0]
+        ey = pos[i, 1] + dt * (vy + h * ay) - x_ref[i, 1]
+        ez = pos[i, 2] + dt * (vz + h * az) - x_ref[i, 2]
+        disp2[i] = ex * ex + ey * ey + ez * ez
+
+
+@njit(cache=True)
+def _forces(model, pos, vel, omega, radius, n_flow, params, nl_start, nl_j, hist, wall_hist,
+            pf, pti, ptj, acc_row, tq_row, wall_f, ovr, ovk):
+    if model == MODEL_NORMAL:
+        _forces_normal(pos, vel, radius, n_flow, params, nl_start, nl_j, pf, acc_row, wall_f, ovr, ovk)
+    else:
+        _forces_rot(model, pos, vel, omega, radius, n_flow, params, nl_start, nl_j, hist, wall_hist,
+                    pf, pti, ptj, acc_row, tq_row, wall_f, ovr, ovk)
+
+
+@njit(cache=True)
+def _checks(n_flow, params, pos, radius, nl_start, nl_j, ovr, ovk, disp2, istate, info):
+    """Serial checks after a step: overlap, non-finite, lost particles, next rebuild."""
+    maxov = params[P_MAXOV]
+    lostz = params[P_LOSTZ]
+    half = 0.5 * params[P_SKIN]
+    lim = half * half
+    worst = 0.0
+    wi = -1
+    need = False
+    for i in range(n_flow):
+        d = disp2[i]
+        if not (d < 1e300):
+            info[1] = i
+            return NONFINITE
+        if d > lim:
+            need = True
+        if ovr[i] > worst:
+            worst = ovr[i]
+            wi = i
+        if pos[i, 2] < lostz:
+            info[1] = i
+            info[2] = pos[i, 2]
+            return LOST
+    if worst > maxov:
+        k = ovk[wi]
+        info[0] = worst
+        info[1] = wi
+        if k >= 0:
+            j = nl_j[k]
+            info[2] = j
+            info[3] = worst * 2.0 * min(radius[wi], radius[j])
+        else:
+            info[2] = -1
+            info[3] = worst * 2.0 * radius[wi]
+        return OVERLAP
+    if need:
+        istate[I_REBUILD] = 1
+    return OK
+
+
+@njit(cache=True)
+def prime(model, pos, vel, omega, radius, inv_mass, inv_inertia, n_flow, params,
+          nl_start, nl_j, hist, wall_hist, rev_start, rev_pair, pf, pti, ptj, acc_row, tq_row,
+          wall_f, ovr, ovk, acc, alpha, x_ref, disp2, istate, info):
+    """Forces and accelerations of the current state (no kick), before the first step."""
+    _forces(model, pos, vel, omega, radius, n_flow, params, nl_start, nl_j, hist, wall_hist,
+            pf, pti, ptj, acc_row, tq_row, wall_f, ovr, ovk)
+    _gather_kick(model != MODEL_NORMAL, n_flow, params, pf, ptj, rev_start, rev_pair, acc_row, tq_row,
+                 inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2, 0.0)
+    return _checks(n_flow, params, pos, radius, nl_start, nl_j, ovr, ovk, disp2, istate, info)
+
+
+@njit(cache=True)
+def run_steps(n_steps, model, pos, vel, omega, radius, inv_mass, inv_inertia, n_flow, n_total, params,
+              nl_start, nl_j, hist, wall_hist, rev_start, rev_pair, scratch_start, scratch_j, scratch_hist,
+              pf, pti, ptj, acc_row, tq_row, wall_f, ovr, ovk, acc, alpha, x_ref, disp2, istate, info):
+    """Advance ``n_steps`` Velocity-Verlet steps. Returns (status, steps done).
+
+    On TABLE_FULL the state is at a step boundary and untouched: grow the table, call again.
+    """
+    dt = params[P_DT]
+    rot = model != MODEL_NORMAL
+    half = 0.5 * params[P_SKIN]
+    for s in range(n_steps):
+        if istate[I_REBUILD] != 0:
+            st = rebuild(pos, radius, n_flow, n_total, params, nl_start, nl_j, hist, rev_start, rev_pair,
+                         scratch_start, scratch_j, scratch_hist, x_ref, model == MODEL_FRICTION, info)
+            if st != OK:
+                return st, s
+            istate[I_REBUILD] = 0
+            istate[I_NBUILDS] += 1
+            istate[I_NPAIRS] = nl_start[n_flow]
+            # one drift alone must stay inside the skin
+            worst = 0.0
+            wi = 0
+            for i in range(n_flow):
+                d2 = 0.0
+                for c in range(3):
+                    e = dt * (vel[i, c] + 0.5 * dt * acc[i, c])
+                    d2 += e * e
+                if d2 > worst:
+                    worst = d2
+                    wi = i
+            if worst > half * half:
+                info[0] = math.sqrt(worst)
+                info[1] = wi
+                return TOO_FAST, s
+        _kick_drift(rot, pos, vel, omega, acc, alpha, n_flow, dt)
+        _forces(model, pos, vel, omega, radius, n_flow, params, nl_start, nl_j, hist, wall_hist,
+                pf, pti, ptj, acc_row, tq_row, wall_f, ovr, ovk)
+        _gather_kick(rot, n_flow, params, pf, ptj, rev_start, rev_pair, acc_row, tq_row,
+                     inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2, 0.5 * dt)
+        istate[I_STEP] += 1
+        st = _checks(n_flow, params, pos, radius, nl_start, nl_j, ovr, ovk, disp2, istate, info)
+        if st != OK:
+            return st, s + 1
+    return OK, n_steps
+
+
+@njit(cache=True)
+def contact_list(pos, radius, n_flow, params, nl_start, nl_j, pf, wall_f):
+    """Touching pairs of the current state: (i, j, force on i from j, r_i - r_j); wall j = -1."""
+    L = params[P_L]
+    W = params[P_W]
+    hL = 0.5 * L
+    hW = 0.5 * W
+    wall = params[P_WALL] != 0.0
+    wz = params[P_WALLZ]
+    m = nl_start[n_flow]
+    cnt = 0
+    for i in range(n_flow):
+        for k in range(nl_start[i], nl_start[i + 1]):
+            j = nl_j[k]
+            dx = pos[i, 0] - pos[j, 0]
+            if dx > hL:
+                dx -= L
+            elif dx < -hL:
+                dx += L
+            dy = pos[i, 1] - pos[j, 1]
+            if dy > hW:
+                dy -= W
+            elif dy < -hW:
+                dy += W
+            dz = pos[i, 2] - pos[j, 2]
+            R = radius[i] + radius[j]
+            if dx * dx + dy * dy + dz * dz < R * R:
+                cnt += 1
+        if wall and pos[i, 2] - wz < radius[i]:
+            cnt += 1
+    ci = np.empty(cnt, np.int64)
+    cj = np.empty(cnt, np.int64)
+    cf = np.empty((cnt, 3))
+    cb = np.empty((cnt, 3))
+    q = 0
+    for i in range(n_flow):
+        for k in range(nl_start[i], nl_start[i + 1]):
+            j = nl_j[k]
+            dx = pos[i, 0] - pos[j, 0]
+            if dx > hL:
+                dx -= L
+            elif dx < -hL:
+                dx += L
+            dy = pos[i, 1] - pos[j, 1]
+            if dy > hW:
+                dy -= W
+            elif dy < -hW:
+                dy += W
+            dz = pos[i, 2] - pos[j, 2]
+            R = radius[i] + radius[j]
+            if dx * dx + dy * dy + dz * dz < R * R:
+                ci[q] = i
+                cj[q] = j
+                cf[q, 0] = pf[k, 0]
+                cf[q, 1] = pf[k, 1]
+                cf[q, 2] = pf[k, 2]
+                cb[q, 0] = dx
+                cb[q, 1] = dy
+                cb[q, 2] = dz
+                q += 1
+        if wall and pos[i, 2] - wz < radius[i]:
+            ci[q] = i
+            cj[q] = -1
+            cf[q, 0] = wall_f[i, 0]
+            cf[q, 1] = wall_f[i, 1]
+            cf[q, 2] = wall_f[i, 2]
+            cb[q, 0] = 0.0
+            cb[q, 1] = 0.0
+            cb[q, 2] = pos[i, 2] - wz
+            q += 1
+    return ci, cj, cf, cb
+
+
+@njit(cache=True)
+def relax_overlaps(pos, radius, n_flow, n_total, L, W, wall, wz, tol, max_iter):
+    """Push overlapping particles apart (no dynamics) until every overlap < tol * smaller diameter.
+
+    Used after the paper's random start (positions drawn without an overlap check). Returns
+    the number of sweeps used, or -1 if ``max_iter`` was not enough.
+    """
+    rmax = 0.0
+    for i in range(n_total):
+        rmax = max(rmax, radius[i])
+    cs = 2.0 * rmax
+    hL = 0.5 * L
+    hW = 0.5 * W
+    shift = np.zeros((n_total, 3))
+    for it in range(max_iter):
+        for i in range(n_total):
+            pos[i, 0] -= L * math.floor(pos[i, 0] / L)
+            pos[i, 1] -= W * math.floor(pos[i, 1] / W)
+            if pos[i, 0] >= L:
+                pos[i, 0] -= L
+            if pos[i, 1] >= W:
+                pos[i, 1] -= W
+        nx, ny, nz, cx, cy, zmin = _cell_grid(pos, n_total, L, W, cs)
+        cell_of, cstart, order = _cell_sort(pos, n_total, nx, ny, nz, cx, cy, cs, zmin)
+        shift[:, :] = 0.0
+        worst = 0.0
+        for i in range(n_flow):
+            c = cell_of[i]
+            ix = c % nx
+            iy = (c // nx) % ny
+            iz = c // (nx * ny)
+            nxs = 3 if nx >= 3 else nx
+            nys = 3 if ny >= 3 else ny
+            for dzc in range(-1, 2):
+                jz = iz + dzc
+                if jz < 0 or jz >= nz:
+                    continue
+                for b in range(nys):
+                    jy = (iy - 1 + b) % ny if ny >= 3 else b
+                    for a in range(nxs):
+                        jx = (ix - 1 + a) % nx if nx >= 3 else a
+                        cc = (jz * ny + jy) * nx + jx
+                        for q in range(cstart[cc], cstart[cc + 1]):
+                            j = order[q]
+                            if j == i or (j < i and j < n_flow):
+                                continue
+                            dx = pos[i, 0] - pos[j, 0]
+                            if dx > hL:
+                                dx -= L
+                            elif dx < -hL:
+                                dx += L
+                            dy = pos[i, 1] - pos[j, 1]
+                            if dy > hW:
+                                dy -= W
+                            elif dy < -hW:
+                                dy += W
+                            dz = pos[i, 2] - pos[j, 2]
+                            R = radius[i] + radius[j]
+                            r2 = dx * dx + dy * dy + dz * dz
+                            if r2 >= R * R:
+                                continue
+                            r = math.sqrt(r2)
+                            if r < 1e-9:
+                                dx, dy, dz, r = 0.0, 0.0, 1e-9, 1e-9
+                            ov = R - r
+                            worst = max(worst, ov / (2.0 * min(radius[i], radius[j])))
+                            s = 0.6 * ov / r
+                            if j < n_flow:
+                                shift[i, 0] += 0.5 * s * dx
+                                shift[i, 1] += 0.5 * s * dy
+                                shift[i, 2] += 0.5 * s * dz
+                                shift[j, 0] -= 0.5 * s * dx
+                                shift[j, 1] -= 0.5 * s * dy
+                                shift[j, 2] -= 0.5 * s * dz
+                            else:
+                                shift[i, 0] += s * dx
+                                shift[i, 1] += s * dy
+                                shift[i, 2] += s * dz
+            if wall and pos[i, 2] - wz < radius[i]:
+                ov = radius[i] - (pos[i, 2] - wz)
+                worst = max(worst, ov / (2.0 * radius[i]))
+                shift[i, 2] += 0.6 * ov
+        if worst < tol:
+            return it
+        for i in range(n_flow):
+            for c3 in range(3):
+                pos[i, c3] += shift[i, c3]
+    return -1

@@ -1,0 +1,186 @@
+"""Initial particles of a scene: the rough base and the flowing particles' packing.
+
+Base (section 5 of the paper): fixed spheres of diameter ``base.diameter`` with centres on
+z = 0, added at random positions without overlap (random sequential addition, periodic in x
+and y) until ``base.max_misses`` attempts in a row fail; a flat wall lies below at
+``base.wall_z``.
+
+Flowing particles start in a slab above the base at solid fraction ``start.solid_fraction``:
+
+- ``random``: independent uniform positions, no overlap check (the paper); the overlaps are
+  then pushed apart geometrically (:func:`dem._kernels.relax_overlaps`) so the run does not
+  start with an 'explosion' whose overlaps our dt check would refuse.
+- ``mixed``: random sequential insertion without overlap; the species of each next particle
+  drawn in proportion to how many of each are left (well mixed).
+- ``segregated``: the same, all small particles in the lower part of the slab, large above.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .snapshots import SPECIES_BASE, SPECIES_LARGE, SPECIES_SMALL
+
+__all__ = ["ParticleSet", "build", "random_base"]
+
+
+@dataclass(frozen=True)
+class ParticleSet:
+    """Particles of a scene, flowing first then fixed base.
+
+    Attributes
+    ----------
+    positions : ndarray (N, 3)  [d_s]
+    diameters : ndarray (N,)    [d_s]
+    species : ndarray (N,) int8 (0 small, 1 large, 2 base)
+    n_flow : int
+    """
+
+    positions: np.ndarray
+    diameters: np.ndarray
+    species: np.ndarray
+    n_flow: int
+
+    @property
+    def fixed(self) -> np.ndarray:
+        return self.species == SPECIES_BASE
+
+
+class _Grid:
+    """Periodic (x, y) cell grid for overlap checks while inserting."""
+
+    def __init__(self, L, W, cell):
+        self.L, self.W = L, W
+        self.nx = max(1, int(L // cell))
+        self.ny = max(1, int(W // cell))
+        self.cx, self.cy, self.cz = L / self.nx, W / self.ny, cell
+        self.cells: dict = {}
+        self.pos: list = []
+        self.rad: list = []
+
+    def _key(self, x, y, z):
+        return (int(x // self.cx) % self.nx, int(y // self.cy) % self.ny, int(math.floor(z / self.cz)))
+
+    def overlaps(self, x, y, z, r):
+        i, j, k = self._key(x, y, z)
+        seen = set()
+        for di in (-1, 0, 1):
+            for dj in (-1, 0, 1):
+                for dk in (-1, 0, 1):
+                    c = ((i + di) % self.nx, (j + dj) % self.ny, k + dk)
+                    if c in seen:
+                        continue
+                    seen.add(c)
+                    for n in self.cells.get(c, ()):
+                        px, py, pz = self.pos[n]
+                        dx = x - px
+                        dx -= self.L * round(dx / self.L)
+                        dy = y - py
+                        dy -= self.W * round(dy / self.W)
+                        dz = z - pz
+                        rr = r + self.rad[n]
+                        if dx * dx + dy * dy + dz * dz < rr * rr:
+                            return True
+        return False
+
+    def add(self, x, y, z, r):
+        self.cells.setdefault(self._key(x, y, z), []).append(len(self.pos))
+        self.pos.append((x, y, z))
+        self.rad.append(r)
+
+
+def random_base(length, width, diameter, max_misses, rng) -> np.ndarray:
+    """Random sequential addition of fixed spheres (centres on z = 0) until ``max_misses`` misses in a row.
+
+    Returns the (n_base, 3) centres.
+    """
+    grid = _Grid(length, width, diameter)
+    r = 0.5 * diameter
+    misses = 0
+    while misses < max_misses:
+        x, y = rng.uniform(0, length), rng.uniform(0, width)
+        if grid.overlaps(x, y, 0.0, r):
+            misses += 1
+        else:
+            grid.add(x, y, 0.0, r)
+            misses = 0
+    return np.array(grid.pos, dtype=float).reshape(-1, 3)
+
+
+def build(scene) -> ParticleSet:
+    """The initial particles of ``scene`` (deterministic in ``scene.seed``)."""
+    rng = np.random.default_rng(scene.seed)
+    L, W = scene.box.length, scene.box.width
+    p = scene.particles
+    ds, dl = 1.0, p.size_ratio
+    ns, nl = p.n_small, p.n_large
+    if scene.base.kind == "random":
+        base = random_base(L, W, scene.base.diameter, scene.base.max_misses, rng)
+        floor = 0.5 * scene.base.diameter
+    else:
+        base = np.zeros((0, 3))
+        floor = scene.base.wall_z
+    z0 = floor + 0.5 * dl + 0.05
+    vs = math.pi / 6.0
+    v_small, v_large = ns * vs * ds ** 3, nl * vs * dl ** 3
+    phi = scene.start.solid_fraction
+    height = (v_small + v_large) / (L * W * phi)
+    kind = scene.start.kind
+
+    if kind == "segregated":
+        h_s = v_small / (L * W * phi)
+        order = [(0, z0, z0 + h_s)] * ns + [(1, z0 + h_s, z0 + height)] * nl
+    else:
+        order = []
+        ns_left, nl_left = ns, nl
+        while ns_left + nl_left > 0:
+            large = rng.uniform(0, ns_left + nl_left) < nl_left
+            order.append((1 if large else 0, z0, z0 + height))
+            if large:
+                nl_left -= 1
+            else:
+                ns_left -= 1
+
+    pos = np.empty((ns + nl, 3))
+    diam = np.empty(ns + nl)
+    spec = np.empty(ns + nl, np.int8)
+    if kind == "random":
+        for n, (sp, lo, hi) in enumerate(order):
+            pos[n] = (rng.uniform(0, L), rng.uniform(0, W), rng.uniform(lo, hi))
+            diam[n] = dl if sp else ds
+            spec[n] = SPECIES_LARGE if sp else SPECIES_SMALL
+    else:
+        grid = _Grid(L, W, max(dl, ds, scene.base.diameter))
+        for b in base:
+            grid.add(b[0], b[1], b[2], 0.5 * scene.base.diameter)
+        for n, (sp, lo, hi) in enumerate(order):
+            d = dl if sp else ds
+            r = 0.5 * d
+            for _ in range(200000):
+                x, y, z = rng.uniform(0, L), rng.uniform(0, W), rng.uniform(lo, hi)
+                if not grid.overlaps(x, y, z, r):
+                    break
+            else:
+                raise ValueError(f"start.solid_fraction = {phi!r}: too dense to insert the particles "
+                                 "without overlap; lower it (0.3 works)")
+            grid.add(x, y, z, r)
+            pos[n] = (x, y, z)
+            diam[n] = d
+            spec[n] = SPECIES_LARGE if sp else SPECIES_SMALL
+
+    positions = np.concatenate([pos, base])
+    diameters = np.concatenate([diam, np.full(len(base), scene.base.diameter)])
+    species = np.concatenate([spec, np.full(len(base), SPECIES_BASE, np.int8)])
+    if kind == "random":
+        from . import _kernels as K
+
+        radius = 0.5 * diameters
+        used = K.relax_overlaps(positions, radius, ns + nl, len(positions), L, W,
+                                scene.base.wall, scene.base.wall_z, 0.02, 20000)
+        if used < 0:
+            raise ValueError(f"start.solid_fraction = {phi!r}: random start overlaps could not be "
+                             "relaxed; lower it")
+    return ParticleSet(positions=positions, diameters=diameters, species=species, n_flow=ns + nl)

@@ -1,0 +1,275 @@
+"""The state of one DEM and its stepping: owns the arrays, calls the kernels, raises named errors.
+
+Python unpacks the contact law and box once into a parameter array; :mod:`dem._kernels` does
+the work and returns status codes that :meth:`Engine.step` turns into
+:class:`dem.TimeStepTooLarge`, :class:`dem.NonFiniteState`, :class:`dem.ParticleLost` (or
+grows the neighbour table).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import _kernels as K
+from .errors import ContactTableFull, NonFiniteState, ParticleLost, TimeStepTooLarge
+
+__all__ = ["Engine", "MODEL_CODES"]
+
+MODEL_CODES = {"normal": K.MODEL_NORMAL, "tangential-dissipation": K.MODEL_TDISS, "friction": K.MODEL_FRICTION}
+
+# names of the arrays that make up the state (saved in checkpoints)
+STATE_ARRAYS = ("pos", "vel", "omega", "acc", "alpha", "x_ref", "disp2", "wall_hist", "wall_f",
+                "acc_row", "tq_row", "ovr", "ovk")
+
+
+class Engine:
+    """Particles, contact law and neighbour lists of one simulation.
+
+    Parameters
+    ----------
+    positions, velocities, angular_velocities : ndarray (N, 3)
+        Flowing particles first, then fixed ones (``n_flow`` flowing).
+    diameters : ndarray (N,)
+    n_flow : int
+    model : str
+        "normal", "tangential-dissipation" or "friction".
+    k_n, gamma_n, k_t, gamma_t, mu : float
+        Contact law (same for every pair, and for the wall).
+    dt : float
+    box : (L, W)
+        Periodic lengths in x and y.
+    gravity : (3,)
+    wall_z : float or None
+    skin, max_overlap : float
+    lost_z : float
+        A flowing particle below this height is lost.
+    """
+
+    def __init__(self, positions, velocities, angular_velocities, diameters, n_flow, *, model, k_n,
+                 gamma_n, k_t, gamma_t, mu, dt, box, gravity, wall_z, skin, max_overlap, lost_z,
+                 prime=True):
+        self.model = model
+        self.model_code = MODEL_CODES[model]
+        self.n_flow = int(n_flow)
+        self.n_total = len(diameters)
+        N = self.n_total
+        self.pos = np.array(positions, dtype=np.float64, order="C").reshape(N, 3)
+        self.vel = np.zeros((N, 3))
+        self.vel[:] = velocities
+        self.vel[self.n_flow:] = 0.0
+        self.omega = np.zeros((N, 3))
+        self.omega[:] = angular_velocities
+        self.omega[self.n_flow:] = 0.0
+        self.diameters = np.array(diameters, dtype=np.float64)
+        self.radius = 0.5 * self.diameters
+        mass = self.diameters ** 3
+        self.inv_mass = np.zeros(N)
+        self.inv_mass[: self.n_flow] = 1.0 / mass[: self.n_flow]
+        self.inv_inertia = np.zeros(N)
+        self.inv_inertia[: self.n_flow] = 10.0 / (mass[: self.n_flow] * self.diameters[: self.n_flow] ** 2)
+        L, W = box
+        params = np.zeros(K.N_PARAMS)
+        params[K.P_DT] = dt
+        params[K.P_KN] = k_n
+        params[K.P_GN] = gamma_n
+        params[K.P_KT] = k_t
+        params[K.P_GT] = gamma_t
+        params[K.P_MU] = mu
+        params[K.P_L] = L
+        params[K.P_W] = W
+        params[K.P_GX], params[K.P_GY], params[K.P_GZ] = gravity
+        params[K.P_SKIN] = skin
+        params[K.P_WALL] = 0.0 if wall_z is None else 1.0
+        params[K.P_WALLZ] = 0.0 if wall_z is None else wall_z
+        params[K.P_MAXOV] = max_overlap
+        params[K.P_LOSTZ] = lost_z
+        self.params = params
+        nf = self.n_flow
+        self.acc = np.zeros((nf, 3))
+        self.alpha = np.zeros((nf, 3))
+        self.x_ref = np.zeros((nf, 3))
+        self.disp2 = np.zeros(nf)
+        self.wall_hist = np.zeros((nf, 3))
+        self.wall_f = np.zeros((nf, 3))
+        self.acc_row = np.zeros((nf, 3))
+        self.tq_row = np.zeros((nf, 3))
+        self.ovr = np.zeros(nf)
+        self.ovk = np.zeros(nf, np.int64)
+        self.istate = np.zeros(K.N_ISTATE, np.int64)
+        self.info = np.zeros(8)
+        self.nl_start = np.zeros(nf + 1, np.int64)
+        self.rev_start = np.zeros(nf + 1, np.int64)
+        self.scratch_start = np.zeros(nf + 1, np.int64)
+        self._alloc(max(64, 16 * nf))
+        if prime:
+            self._rebuild(carry=False)
+            self._prime()
+
+    # ------------------------------------------------------------------ table
+    def _alloc(self, cap, keep=0):
+        """(Re)allocate the neighbour table with room for ``cap`` pairs, keeping ``keep`` entries."""
+        rot = self.model_code != K.MODEL_NORMAL
+        fric = self.model_code == K.MODEL_FRICTION
+        old = {}
+        if keep:
+            old = {n: getattr(self, n)[:keep].copy() for n in ("nl_j", "hist", "pf", "pti", "ptj")}
+        self.cap = int(cap)
+        self.nl_j = np.zeros(cap, np.int64)
+        self.rev_pair = np.zeros(cap, np.int64)
+        self.scratch_j = np.zeros(cap, np.int64)
+        self.hist = np.zeros((cap if fric else 1, 3))
+        self.scratch_hist = np.zeros((cap if fric else 1, 3))
+        self.pf = np.zeros((cap, 3))
+        self.pti = np.zeros((cap if rot else 1, 3))
+        self.ptj = np.zeros((cap if rot else 1, 3))
+        for n, a in old.items():
+            getattr(self, n)[: len(a)] = a
+
+    def _grow(self, needed):
+        m = int(self.nl_start[self.n_flow])
+        self._alloc(int(needed * 1.3) + 64, keep=m)
+
+    def _rebuild(self, carry=True):
+        for _ in range(4):
+            st = K.rebuild(self.pos, self.radius, self.n_flow, self.n_total, self.params, self.nl_start,
+                           self.nl_j, self.hist, self.rev_start, self.rev_pair, self.scratch_start,
+                           self.scratch_j, self.scratch_hist, self.x_ref, carry and self.model_code == K.MODEL_FRICTION,
+                           self.info)
+            if st == K.OK:
+                self.istate[K.I_NPAIRS] = self.nl_start[self.n_flow]
+                return
+            self._grow(self.info[0])
+        raise ContactTableFull(f"neighbour table: could not grow to {int(self.info[0])} pairs")
+
+    def _prime(self):
+        st = K.prime(self.model_code, self.pos, self.vel, self.omega, self.radius, self.inv_mass,
+                     self.inv_inertia, self.n_flow, self.params, self.nl_start, self.nl_j, self.hist,
+                     self.wall_hist, self.rev_start, self.rev_pair, self.pf, self.pti, self.ptj,
+                     self.acc_row, self.tq_row, self.wall_f, self.ovr, self.ovk, self.acc, self.alpha,
+                     self.x_ref, self.disp2, self.istate, self.info)
+        self._raise(st)
+
+    # ------------------------------------------------------------------ stepping
+    @property
+    def dt(self) -> float:
+        return float(self.params[K.P_DT])
+
+    @property
+    def step_count(self) -> int:
+        return int(self.istate[K.I_STEP])
+
+    def step(self, n: int = 1) -> None:
+        """Advance ``n`` time steps; raise a named error on a fault."""
+        left = int(n)
+        while left > 0:
+            st, done = K.run_steps(left, self.model_code, self.pos, self.vel, self.omega, self.radius,
+                                   self.inv_mass, self.inv_inertia, self.n_flow, self.n_total, self.params,
+                                   self.nl_start, self.nl_j, self.hist, self.wall_hist, self.rev_start,
+                                   self.rev_pair, self.scratch_start, self.scratch_j, self.scratch_hist,
+                                   self.pf, self.pti, self.ptj, self.acc_row, self.tq_row, self.wall_f,
+                                   self.ovr, self.ovk, self.acc, self.alpha, self.x_ref, self.disp2,
+                                   self.istate, self.info)
+            left -= done
+            if st == K.TABLE_FULL:
+                self._grow(self.info[0])
+                continue
+            self._raise(st)
+
+    def _raise(self, st):
+        if st == K.OK:
+            return
+        info = self.info
+        t = self.step_count * self.dt
+        if st == K.OVERLAP:
+            i, j = int(info[1]), int(info[2])
+            kn = self.params[K.P_KN]
+            gn = self.params[K.P_GN]
+            m_min = float(np.min(self.diameters[: self.n_flow] ** 3))
+            m_red = 0.5 * m_min
+            w2 = kn / m_red - (gn / (2 * m_red)) ** 2
+            tc = math.pi / math.sqrt(w2) if w2 > 0 else float("inf")
+            partner = "the wall" if j < 0 else f"particle {j}"
+            raise TimeStepTooLarge(
+                f"at t = {t:.6g} (step {self.step_count}) particle {i} overlaps {partner} by "
+                f"{info[3]:.4g} d_s ({info[0]:.3g} of the smaller diameter, limit "
+                f"numerics.max_overlap = {self.params[K.P_MAXOV]:g}): the time step dt = {self.dt:.4g} is "
+                f"too large for k_n = {kn:.5g} (shortest contact t_c = {tc:.4g}); a safe dt is "
+                f"t_c / 50 = {tc / 50:.4g} (time.dt_over_tc <= 0.02)")
+        if st == K.TOO_FAST:
+            raise TimeStepTooLarge(
+                f"at t = {t:.6g} particle {int(info[1])} would move {info[0]:.4g} d_s in one step, more "
+                f"than half the skin ({0.5 * self.params[K.P_SKIN]:g}): lower dt (time.dt_over_tc) or "
+                "raise numerics.skin")
+        if st == K.NONFINITE:
+            raise NonFiniteState(
+                f"at t = {t:.6g} particle {int(info[1])} has a non-finite position, velocity or force: "
+                "the time step is most likely too large (time.dt_over_tc <= 0.02) or the start too dense")
+        if st == K.LOST:
+            raise ParticleLost(
+                f"at t = {t:.6g} particle {int(info[1])} left through the base (z = {info[2]:.4g} below "
+                f"{self.params[K.P_LOSTZ]:g}): the base has holes a particle fits through; keep "
+                "base.wall = true or use a denser base (base.max_misses)")
+        raise RuntimeError(f"DEM kernel returned unknown status {st}")
+
+    # ------------------------------------------------------------------ views
+    def wrapped_positions(self) -> np.ndarray:
+        L, W = self.params[K.P_L], self.params[K.P_W]
+        p = self.pos.copy()
+        p[:, 0] -= L * np.floor(p[:, 0] / L)
+        p[:, 1] -= W * np.floor(p[:, 1] / W)
+        p[:, 0][p[:, 0] >= L] -= L
+        p[:, 1][p[:, 1] >= W] -= W
+        return p
+
+    def contacts(self):
+        """(i, j, force on i from j, r_i - r_j) of the touching pairs; the wall is j = -1."""
+        return K.contact_list(self.pos, self.radius, self.n_flow, self.params, self.nl_start, self.nl_j,
+                              self.pf, self.wall_f)
+
+    def pair_history(self):
+        """(i, j, delta_t) of every pair in the neighbour list (friction model), for tests."""
+        m = int(self.nl_start[self.n_flow])
+        i = np.repeat(np.arange(self.n_flow), np.diff(self.nl_start))
+        return i, self.nl_j[:m].copy(), self.hist[:m].copy() if self.model_code == K.MODEL_FRICTION else np.zeros((m, 3))
+
+    def neighbour_pairs(self):
+        """(i, j) of the current neighbour list."""
+        m = int(self.nl_start[self.n_flow])
+        i = np.repeat(np.arange(self.n_flow), np.diff(self.nl_start))
+        return i, self.nl_j[:m].copy()
+
+    def memory_bytes(self) -> int:
+        total = 0
+        for v in vars(self).values():
+            if isinstance(v, np.ndarray):
+                total += v.nbytes
+        return total
+
+    # ------------------------------------------------------------------ checkpoint
+    def state_dict(self) -> dict:
+        m = int(self.nl_start[self.n_flow])
+        d = {n: getattr(self, n) for n in STATE_ARRAYS}
+        d.update(istate=self.istate, nl_start=self.nl_start, nl_j=self.nl_j[:m], hist=self.hist[:m] if
+                 self.model_code == K.MODEL_FRICTION else self.hist[:0], pf=self.pf[:m],
+                 pti=self.pti[:m] if self.model_code != K.MODEL_NORMAL else self.pti[:0],
+                 ptj=self.ptj[:m] if self.model_code != K.MODEL_NORMAL else self.ptj[:0])
+        return d
+
+    def load_state(self, d: dict) -> None:
+        for n in STATE_ARRAYS:
+            getattr(self, n)[...] = d[n]
+        self.istate[:] = d["istate"]
+        self.nl_start[:] = d["nl_start"]
+        m = int(self.nl_start[self.n_flow])
+        if m > self.cap:
+            self._alloc(int(m * 1.3) + 64)
+        self.nl_j[:m] = d["nl_j"]
+        if self.model_code == K.MODEL_FRICTION:
+            self.hist[:m] = d["hist"]
+        self.pf[:m] = d["pf"]
+        if self.model_code != K.MODEL_NORMAL:
+            self.pti[:m] = d["pti"]
+            self.ptj[:m] = d["ptj"]
+        K._build_reverse(self.n_flow, self.nl_start, self.nl_j, self.rev_start, self.rev_pair)

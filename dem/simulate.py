@@ -1,0 +1,372 @@
+"""Running the DEM: a scene's :class:`Simulation`, run directories (:func:`simulate`), and
+:func:`simulate_particles` for any explicit particle set.
+
+A run directory (docs/dem.md, "Run directory format") holds ``scene.toml``, snapshots at the
+output interval, ``checkpoint.h5`` (state and contact history, written atomically at the
+checkpoint interval and at the end) and ``log.txt``. Calling :func:`simulate` again on the same
+directory resumes from the checkpoint and ends with the same bytes as an uninterrupted run.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import time as _time
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import _kernels as K
+from ._io import atomic_write_h5
+from .build import ParticleSet, build
+from .engine import MODEL_CODES, STATE_ARRAYS, Engine
+from .scene import Scene
+from .snapshots import SPECIES_BASE, Snapshot, snapshot_path, write_snapshot
+
+__all__ = ["Simulation", "simulate", "simulate_particles", "Trajectory", "set_threads"]
+
+_CHECKPOINT_FORMAT = "segcal-dem-checkpoint-1"
+
+
+def set_threads(threads):
+    """Set numba's thread count (``None`` leaves it); returns the count in use."""
+    import numba
+
+    if threads is not None:
+        if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1:
+            raise ValueError(f"threads = {threads!r}: must be an integer >= 1")
+        numba.set_num_threads(min(int(threads), numba.config.NUMBA_NUM_THREADS))
+    return numba.get_num_threads()
+
+
+def _engine_for_scene(scene: Scene, parts: ParticleSet, prime=True) -> Engine:
+    c = scene.contact
+    n = len(parts.diameters)
+    return Engine(parts.positions, np.zeros((n, 3)), np.zeros((n, 3)), parts.diameters, parts.n_flow,
+                  model=c.model, k_n=c.k_n, gamma_n=c.gamma_n, k_t=c.k_t, gamma_t=c.gamma_t, mu=c.mu,
+                  dt=scene.dt, box=(scene.box.length, scene.box.width), gravity=scene.box.gravity,
+                  wall_z=scene.base.wall_z if scene.base.wall else None, skin=scene.numerics.skin,
+                  max_overlap=scene.numerics.max_overlap,
+                  lost_z=(scene.base.wall_z - 1.0) if scene.base.wall else -2.0, prime=prime)
+
+
+class Simulation:
+    """One scene's DEM in memory.
+
+    Parameters
+    ----------
+    scene : Scene
+    threads : int, optional
+        Numba threads (default: numba's). Results do not depend on it: every sum is taken in
+        a fixed order.
+
+    Attributes
+    ----------
+    time : float
+        Simulated time [sqrt(d_s/g)] = step_count * dt.
+    positions, velocities, angular_velocities : ndarray (N, 3)
+        The live state arrays (flowing particles first, then the base).
+    diameters, species : ndarray (N,)
+    """
+
+    def __init__(self, scene: Scene, *, threads=None, _parts=None, _prime=True):
+        if not isinstance(scene, Scene):
+            raise ValueError(f"scene: must be a dem.Scene, got {type(scene).__name__}")
+        set_threads(threads)
+        self.scene = scene
+        self.parts = build(scene) if _parts is None else _parts
+        self.species = self.parts.species
+        self.diameters = self.parts.diameters
+        self.engine = _engine_for_scene(scene, self.parts, prime=_prime)
+
+    # state views
+    @property
+    def positions(self):
+        return self.engine.pos
+
+    @property
+    def velocities(self):
+        return self.engine.vel
+
+    @property
+    def angular_velocities(self):
+        return self.engine.omega
+
+    @property
+    def n_flow(self) -> int:
+        return self.engine.n_flow
+
+    @property
+    def step_count(self) -> int:
+        return self.engine.step_count
+
+    @property
+    def time(self) -> float:
+        return self.engine.step_count * self.engine.dt
+
+    @property
+    def dt(self) -> float:
+        return self.engine.dt
+
+    def step(self, n: int = 1) -> None:
+        """Advance ``n`` steps of dt."""
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 0:
+            raise ValueError(f"n = {n!r}: must be an integer >= 0")
+        self.engine.step(int(n))
+
+    def snapshot(self) -> Snapshot:
+        """The current state as a :class:`dem.Snapshot` (positions wrapped into the box)."""
+        e = self.engine
+        ci, cj, cf, cb = e.contacts()
+        s = self.scene
+        return Snapshot(t=self.time, step=self.step_count, positions=e.wrapped_positions(),
+                        velocities=e.vel.copy(), angular_velocities=e.omega.copy(),
+                        diameters=self.diameters.copy(), species=self.species.copy(),
+                        box_length=s.box.length, box_width=s.box.width, inclination=s.box.inclination,
+                        wall_z=s.base.wall_z if s.base.wall else float("nan"),
+                        contact_i=ci, contact_j=cj, contact_force=cf, contact_branch=cb)
+
+    # checkpoints
+    def save_checkpoint(self, path) -> None:
+        """Write the full state (and contact history) atomically to ``path`` (HDF5)."""
+        state = self.engine.state_dict()
+
+        def w(f):
+            f.attrs["format"] = _CHECKPOINT_FORMAT
+            f.attrs["scene"] = self.scene.to_toml_string()
+            f.create_dataset("diameters", data=self.diameters)
+            f.create_dataset("species", data=self.species)
+            for k, v in state.items():
+                f.create_dataset(k, data=v)
+
+        atomic_write_h5(path, w)
+
+    @classmethod
+    def from_checkpoint(cls, path, *, scene: Scene | None = None, threads=None) -> "Simulation":
+        """Restore a simulation written by :meth:`save_checkpoint` (the stored scene unless given)."""
+        import h5py
+
+        with h5py.File(path, "r") as f:
+            if f.attrs.get("format") != _CHECKPOINT_FORMAT:
+                raise ValueError(f"{path}: not a segcal DEM checkpoint")
+            stored = Scene.from_toml_string(f.attrs["scene"])
+            d = {k: f[k][()] for k in f.keys()}
+        scene = stored if scene is None else scene
+        species = d["species"]
+        parts = ParticleSet(positions=d["pos"], diameters=d["diameters"], species=species,
+                            n_flow=int(np.sum(species != SPECIES_BASE)))
+        sim = cls(scene, threads=threads, _parts=parts, _prime=False)
+        sim.engine.load_state(d)
+        sim.engine.vel[...] = d["vel"]
+        sim.engine.omega[...] = d["omega"]
+        return sim
+
+
+# ----------------------------------------------------------------------------- run directory
+def _steps(interval, dt):
+    return max(1, int(round(interval / dt)))
+
+
+def _physics(scene: Scene) -> Scene:
+    """The scene without the fields a resume may change (end time and output cadence)."""
+    return scene.replace(time={"t_end": 0.0})
+
+
+def simulate(scene: Scene, run_dir, *, t_end: float | None = None, progress: bool = True,
+             threads=None) -> Simulation:
+    """Run ``scene`` into ``run_dir``, resuming from its checkpoint if there is one.
+
+    Parameters
+    ----------
+    scene : Scene
+    run_dir : path
+        Created if missing. If it holds a checkpoint of the same scene (any t_end), the run
+        resumes from it.
+    t_end : float, optional
+        End time [sqrt(d_s/g)] (default ``scene.time.t_end``); may be later than a previous call's.
+    progress : bool
+        Show a tqdm bar (simulated time, particle-steps per second, time left).
+    threads : int, optional
+
+    Returns
+    -------
+    Simulation at the end time.
+    """
+    if not isinstance(scene, Scene):
+        raise ValueError(f"scene: must be a dem.Scene, got {type(scene).__name__}")
+    if t_end is None:
+        t_end = scene.time.t_end
+    if not (isinstance(t_end, (int, float)) and np.isfinite(t_end) and t_end >= 0):
+        raise ValueError(f"t_end = {t_end!r}: must be finite and >= 0")
+    scene = scene.replace(time={"t_end": float(t_end)})
+    run_dir = os.fspath(run_dir)
+    os.makedirs(os.path.join(run_dir, "snapshots"), exist_ok=True)
+    ckpt = os.path.join(run_dir, "checkpoint.h5")
+    log = _Log(os.path.join(run_dir, "log.txt"))
+    dt = scene.dt
+    out_every = _steps(scene.time.output_interval, dt)
+    ck_every = _steps(scene.time.checkpoint_interval, dt)
+    end_step = int(round(t_end / dt))
+
+    if os.path.exists(ckpt):
+        old = Scene.from_toml(os.path.join(run_dir, "scene.toml"))
+        if _physics(old) != _physics(scene):
+            raise ValueError(f"run_dir = {run_dir!r}: holds a run of a different scene; use a new "
+                             "directory (only time.t_end may change on resume)")
+        sim = Simulation.from_checkpoint(ckpt, scene=scene, threads=threads)
+        log.write(f"resume at step {sim.step_count} (t = {sim.time:.6g}), t_end = {t_end:g}")
+    else:
+        sim = Simulation(scene, threads=threads)
+        log.write(f"start: {sim.n_flow} flowing + {len(sim.diameters) - sim.n_flow} base particles, "
+                  f"dt = {dt:.6g}, model = {scene.contact.model}")
+        write_snapshot(snapshot_path(run_dir, 0), sim.snapshot())
+    scene.to_toml(os.path.join(run_dir, "scene.toml"))
+
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=float(end_step * dt), initial=float(sim.time), unit="t", unit_scale=False,
+                   bar_format="{l_bar}{bar}| t = {n:.3g}/{total:.3g} [{elapsed}<{remaining}{postfix}]")
+    t0 = _time.perf_counter()
+    s0 = sim.step_count
+    try:
+        while sim.step_count < end_step:
+            s = sim.step_count
+            nxt = min(end_step, (s // out_every + 1) * out_every, (s // ck_every + 1) * ck_every,
+                      s + max(1, int(2e6 // max(sim.n_flow, 1))))
+            sim.step(nxt - s)
+            s = sim.step_count
+            if s % out_every == 0:
+                write_snapshot(snapshot_path(run_dir, s // out_every), sim.snapshot())
+            if s % ck_every == 0 and s != end_step:
+                sim.save_checkpoint(ckpt)
+            if bar is not None:
+                el = _time.perf_counter() - t0
+                bar.n = float(sim.time)
+                bar.set_postfix_str(f"{(s - s0) * sim.n_flow / max(el, 1e-9):.3g} particle-steps/s", refresh=False)
+                bar.refresh()
+    finally:
+        if bar is not None:
+            bar.close()
+    sim.save_checkpoint(ckpt)
+    el = _time.perf_counter() - t0
+    log.write(f"end at step {sim.step_count} (t = {sim.time:.6g}); {sim.step_count - s0} steps in {el:.3g} s")
+    return sim
+
+
+class _Log:
+    def __init__(self, path):
+        self.path = path
+
+    def write(self, line):
+        with open(self.path, "a") as f:
+            f.write(f"{_time.strftime('%Y-%m-%dT%H:%M:%S')} {line}\n")
+
+
+# ----------------------------------------------------------------------------- explicit particles
+@dataclass(frozen=True)
+class Trajectory:
+    """Output of :func:`simulate_particles`: arrays of shape (n_times, N, 3) and times (n_times,)."""
+
+    t: np.ndarray
+    positions: np.ndarray
+    velocities: np.ndarray
+    angular_velocities: np.ndarray
+
+
+def simulate_particles(positions, velocities, diameters, *, contact, t_end, dt=None, every=None,
+                       fixed=None, gravity=(0.0, 0.0, 0.0), box=None, wall_z=None,
+                       angular_velocities=None, skin=0.1, max_overlap=0.3, threads=None,
+                       return_engine=False):
+    """Simulate an explicit particle set (free space, or periodic in x and y).
+
+    Parameters
+    ----------
+    positions, velocities : array_like (N, 3)
+        [d_s], [sqrt(g d_s)].
+    diameters : array_like (N,)
+        [d_s]; masses are d^3.
+    contact : dem.Contact
+        Contact law (model, r_c and t_c of a small-small pair, ...).
+    t_end : float
+        End time [sqrt(d_s/g)].
+    dt : float, optional
+        Time step (default ``contact.t_c / 50``).
+    every : int, optional
+        Record every ``every`` steps (default: about 100 records).
+    fixed : array_like (N,) bool, optional
+        Particles of infinite mass that never move.
+    gravity : (3,)
+        Body acceleration [g].
+    box : (L, W), optional
+        Periodic lengths in x and y; None is free space.
+    wall_z : float, optional
+        A flat wall (infinite mass, same contact law) at this height.
+    angular_velocities : array_like (N, 3), optional
+    return_engine : bool
+        Also return the :class:`dem.engine.Engine` (for inspection).
+
+    Returns
+    -------
+    Trajectory (and the Engine if ``return_engine``); particle order as given.
+    """
+    from .scene import Contact
+
+    if not isinstance(contact, Contact):
+        raise ValueError(f"contact: must be a dem.Contact, got {type(contact).__name__}")
+    pos = np.array(positions, dtype=float)
+    if pos.ndim != 2 or pos.shape[1] != 3 or not np.all(np.isfinite(pos)):
+        raise ValueError(f"positions: must be a finite (N, 3) array, got shape {pos.shape}")
+    n = len(pos)
+    vel = np.array(velocities, dtype=float).reshape(n, 3) if velocities is not None else np.zeros((n, 3))
+    om = np.zeros((n, 3)) if angular_velocities is None else np.array(angular_velocities, float).reshape(n, 3)
+    d = np.array(diameters, dtype=float).reshape(n)
+    if not np.all(d > 0):
+        raise ValueError("diameters: must all be > 0")
+    fx = np.zeros(n, bool) if fixed is None else np.array(fixed, bool).reshape(n)
+    if not (isinstance(t_end, (int, float)) and t_end >= 0):
+        raise ValueError(f"t_end = {t_end!r}: must be >= 0")
+    dt = contact.t_c / 50.0 if dt is None else float(dt)
+    if not dt > 0:
+        raise ValueError(f"dt = {dt!r}: must be > 0")
+    n_steps = int(round(t_end / dt))
+    if every is None:
+        every = max(1, n_steps // 100)
+    set_threads(threads)
+    # flowing first, fixed after
+    order = np.concatenate([np.flatnonzero(~fx), np.flatnonzero(fx)])
+    inv = np.argsort(order)
+    offset = np.zeros(3)
+    if box is None:
+        span = np.ptp(pos[:, :2], axis=0) if n else np.zeros(2)
+        size = float(max(200.0, 10 * span.max() + 10 * d.max()))
+        L = W = size
+        offset[:2] = 0.5 * size - pos[:, :2].mean(axis=0)
+    else:
+        L, W = (float(box[0]), float(box[1]))
+        if min(L, W) < 2 * (d.max() + skin):
+            raise ValueError(f"box = {box!r}: both lengths must be >= {2 * (d.max() + skin):g}")
+    e = Engine((pos + offset)[order], vel[order], om[order], d[order], int((~fx).sum()), model=contact.model,
+               k_n=contact.k_n, gamma_n=contact.gamma_n, k_t=contact.k_t, gamma_t=contact.gamma_t,
+               mu=contact.mu, dt=dt, box=(L, W), gravity=tuple(float(g) for g in gravity), wall_z=wall_z,
+               skin=skin, max_overlap=max_overlap, lost_z=-1e300)
+    ts, ps, vs, ws = [], [], [], []
+
+    def rec():
+        ts.append(e.step_count * dt)
+        p = e.pos - offset if box is not None else e.pos - offset
+        ps.append(p[inv].copy())
+        vs.append(e.vel[inv].copy())
+        ws.append(e.omega[inv].copy())
+
+    rec()
+    done = 0
+    while done < n_steps:
+        k = min(every, n_steps - done)
+        e.step(k)
+        done += k
+        rec()
+    traj = Trajectory(t=np.array(ts), positions=np.array(ps), velocities=np.array(vs),
+                      angular_velocities=np.array(ws))
+    return (traj, e) if return_engine else traj
