@@ -1,0 +1,263 @@
+"""Parameter sweeps of DEM scenes on Dask (``dask.distributed``): one run per worker.
+
+``run_sweep(scenes, out_dir)`` runs every scene into its own run directory
+``out_dir/NAME-KEY`` (``KEY`` = :func:`scene_key`, a hash of the scene's TOML) on
+
+- a ``LocalCluster`` on this machine by default: ``workers`` processes (default: one per
+  core, at most one per scene), each with one Dask thread and ``NUMBA_NUM_THREADS`` set to
+  ``cores // workers`` (at least 1) before Numba loads, so that the cores are not
+  oversubscribed; or
+- an existing cluster, ``scheduler="tcp://host:8786"`` (its workers' environment is theirs;
+  ``threads_per_run`` is still passed to ``dem.simulate``, which caps Numba's threads).
+
+Progress is a bar over finished runs. A failed run is reported (name, error) as soon as it
+fails, while the others go on; the returned list holds a :class:`RunResult` for every scene,
+in input order. A run that finished writes ``sweep.json`` into its run directory; running
+the sweep again reuses it without resubmitting, and an unfinished run resumes from its
+checkpoint (``dem.simulate``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import re
+import sys
+import time
+import traceback
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+__all__ = ["RunResult", "run_sweep", "scene_key", "simulate_task"]
+
+MARKER = "sweep.json"
+_NAME = re.compile(r"^[A-Za-z0-9._+-]+$")
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """The outcome of one run of a sweep.
+
+    Attributes
+    ----------
+    name : str
+        The scene's name in the sweep.
+    run_dir : str
+        Its run directory.
+    ok : bool
+        Whether the task finished without an exception.
+    value : object
+        What the task returned (JSON-like; ``simulate_task``: a dict with ``t``, ``steps``,
+        ``threads``); None on failure.
+    error : str or None
+        ``"ExceptionType: message"`` on failure.
+    traceback : str or None
+        The worker's traceback on failure.
+    elapsed : float
+        Wall time of the task on its worker [s] (0 when reused).
+    reused : bool
+        True when a finished run was found and not run again.
+    """
+
+    name: str
+    run_dir: str
+    ok: bool
+    value: object = None
+    error: str | None = None
+    traceback: str | None = None
+    elapsed: float = 0.0
+    reused: bool = False
+
+
+def scene_key(scene) -> str:
+    """A 12-hex-digit hash of the scene's TOML: equal scenes share a run directory."""
+    return hashlib.sha256(scene.to_toml_string().encode()).hexdigest()[:12]
+
+
+def simulate_task(scene, run_dir, threads):
+    """The default task: ``dem.simulate(scene, run_dir)`` without a progress bar.
+
+    Returns
+    -------
+    dict
+        ``t`` (time reached), ``steps`` (step count) and ``threads`` (Numba threads used).
+    """
+    import numba
+
+    import dem
+
+    sim = dem.simulate(scene, run_dir, progress=False, threads=threads)
+    return {"t": float(sim.time), "steps": int(sim.step_count), "threads": int(numba.get_num_threads())}
+
+
+def _execute(task, name, scene, run_dir, threads):
+    """Run one task on a worker; never raises: failures come back as a RunResult."""
+    t0 = time.perf_counter()
+    try:
+        os.makedirs(run_dir, exist_ok=True)
+        value = task(scene, run_dir, threads)
+    except Exception as err:  # noqa: BLE001 - reported to the caller, the sweep goes on
+        return RunResult(name, run_dir, False, error=f"{type(err).__name__}: {err}",
+                         traceback=traceback.format_exc(), elapsed=time.perf_counter() - t0)
+    result = RunResult(name, run_dir, True, value=value, elapsed=time.perf_counter() - t0)
+    _write_marker(run_dir, scene, result)
+    return result
+
+
+def _write_marker(run_dir, scene, result):
+    record = {"key": scene_key(scene), **asdict(result)}
+    try:
+        text = json.dumps(record, indent=1)
+    except TypeError:
+        record["value"] = repr(result.value)
+        text = json.dumps(record, indent=1)
+    tmp = os.path.join(run_dir, MARKER + ".tmp")
+    with open(tmp, "w") as f:
+        f.write(text)
+    os.replace(tmp, os.path.join(run_dir, MARKER))
+
+
+def _finished(run_dir, scene):
+    """The RunResult stored by a finished run of this very scene, or None."""
+    path = os.path.join(run_dir, MARKER)
+    if not os.path.exists(path):
+        return None
+    try:
+        with open(path) as f:
+            record = json.load(f)
+    except (OSError, ValueError):
+        return None
+    if record.get("key") != scene_key(scene) or not record.get("ok"):
+        return None
+    return RunResult(record["name"], run_dir, True, value=record.get("value"), reused=True)
+
+
+def _named(scenes):
+    if hasattr(scenes, "items"):
+        items = list(scenes.items())
+    else:
+        items = [(None, s) for s in scenes]
+    if not items:
+        raise ValueError("scenes must hold at least one scene, got none")
+    named = []
+    for name, scene in items:
+        if not hasattr(scene, "to_toml_string"):
+            raise ValueError(f"scenes[{name!r}] must be a dem.Scene, got {type(scene).__name__}")
+        key = scene_key(scene)
+        name = key if name is None else str(name)
+        if not _NAME.match(name):
+            raise ValueError(f"scene name {name!r} must use only letters, digits and . _ + -")
+        dirname = key if name == key else f"{name}-{key}"
+        named.append((name, dirname, scene))
+    names = [n for n, _, _ in named]
+    if len(set(names)) != len(names):
+        dup = sorted({n for n in names if names.count(n) > 1})
+        raise ValueError(f"scene names must be unique, got {dup} more than once")
+    return named
+
+
+def _start_local_cluster(workers, threads):
+    import logging
+
+    from distributed import Client, LocalCluster
+
+    env = {"NUMBA_NUM_THREADS": str(threads), "OMP_NUM_THREADS": str(threads)}
+    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, env=env,
+                           dashboard_address=None, silence_logs=logging.ERROR)
+    return Client(cluster), cluster
+
+
+def run_sweep(scenes, out_dir, *, task=simulate_task, scheduler=None, workers=None,
+              threads_per_run=None, progress=True, reuse=True):
+    """Run every scene into ``out_dir/NAME-KEY`` on Dask; failures are reported, not raised.
+
+    Parameters
+    ----------
+    scenes : Mapping[str, dem.Scene] or Sequence[dem.Scene]
+        The runs. Names (letters, digits, ``. _ + -``; unique) label the run directories;
+        a sequence is named by :func:`scene_key`.
+    out_dir : str or path
+        Parent of the run directories (created).
+    task : callable, optional
+        ``task(scene, run_dir, threads) -> value`` run on a worker (picklable; default
+        :func:`simulate_task`). An exception marks that run failed.
+    scheduler : str, optional
+        Address of an existing Dask scheduler; default: start a LocalCluster.
+    workers : int, optional
+        LocalCluster worker processes, >= 1 (default: min(cores, runs to do)).
+    threads_per_run : int, optional
+        Numba threads per run, >= 1 (default: cores // workers, at least 1).
+    progress : bool, optional
+        Show a bar over finished runs and report failures on stderr (default True).
+    reuse : bool, optional
+        Skip runs whose directory holds a finished run of the same scene (default True).
+
+    Returns
+    -------
+    list of RunResult
+        One per scene, in input order.
+    """
+    named = _named(scenes)
+    cores = os.cpu_count() or 1
+    if workers is not None and (isinstance(workers, bool) or int(workers) != workers or workers < 1):
+        raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
+    if threads_per_run is not None and (isinstance(threads_per_run, bool)
+                                        or int(threads_per_run) != threads_per_run or threads_per_run < 1):
+        raise ValueError(f"threads_per_run must be an integer >= 1, got {threads_per_run!r}")
+    if not callable(task):
+        raise ValueError(f"task must be callable, got {type(task).__name__}")
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+
+    results, todo = {}, []
+    for name, dirname, scene in named:
+        run_dir = str(out_dir / dirname)
+        done = _finished(run_dir, scene) if reuse else None
+        if done is not None:
+            results[name] = done
+        else:
+            todo.append((name, run_dir, scene))
+    if todo:
+        n_workers = int(workers) if workers is not None else max(1, min(cores, len(todo)))
+        threads = int(threads_per_run) if threads_per_run is not None else max(1, cores // n_workers)
+        results.update(_submit_all(todo, task, scheduler, n_workers, threads, progress, len(named)))
+    return [results[name] for name, _, _ in named]
+
+
+def _submit_all(todo, task, scheduler, n_workers, threads, progress, total):
+    from distributed import Client, as_completed
+
+    if scheduler is not None:
+        client, cluster = Client(str(scheduler)), None
+    else:
+        client, cluster = _start_local_cluster(n_workers, threads)
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=total, initial=total - len(todo), unit="run", desc="sweep", file=sys.stderr)
+    results = {}
+    try:
+        futures = {client.submit(_execute, task, name, scene, run_dir, threads, pure=False,
+                                 key=f"segcal-run-{name}-{time.time_ns()}"): (name, run_dir)
+                   for name, run_dir, scene in todo}
+        for future in as_completed(futures):
+            name, run_dir = futures[future]
+            try:
+                result = future.result()
+            except Exception as err:  # noqa: BLE001 - the worker died, or the task could not be sent
+                result = RunResult(name, run_dir, False, error=f"{type(err).__name__}: {err}",
+                                   traceback=traceback.format_exc())
+            results[name] = result
+            if bar is not None:
+                bar.update(1)
+                if not result.ok:
+                    bar.write(f"sweep: run {name} failed: {result.error}", file=sys.stderr)
+    finally:
+        if bar is not None:
+            bar.close()
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    return results

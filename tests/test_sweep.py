@@ -1,0 +1,72 @@
+"""Sweeps on a Dask LocalCluster: two tiny scenes, one failing, the other finishes; reuse."""
+
+import os
+
+import pytest
+
+import dem
+from compare.sweep import MARKER, RunResult, run_sweep, scene_key
+
+
+@pytest.fixture(scope="module")
+def scenes():
+    return {"a": dem.Scene.tiny(1.5, n_small=40, t_end=0.02),
+            "b": dem.Scene.tiny(2.0, n_small=40, t_end=0.02)}
+
+
+def test_failed_run_is_reported_while_the_other_finishes(tmp_path, scenes, capsys):
+    # b's directory holds a checkpoint without its scene: dem.simulate refuses to resume it
+    bad_dir = tmp_path / f"b-{scene_key(scenes['b'])}"
+    bad_dir.mkdir()
+    (bad_dir / "checkpoint.h5").write_bytes(b"not a checkpoint")
+
+    results = run_sweep(scenes, tmp_path, workers=2)
+    a, b = results
+    assert [r.name for r in results] == ["a", "b"]
+    assert a.ok and not a.reused and a.error is None
+    assert a.value["t"] == pytest.approx(0.02, abs=scenes["a"].dt)
+    assert a.value["threads"] == max(1, (os.cpu_count() or 1) // 2)  # cores not oversubscribed
+    assert os.path.exists(os.path.join(a.run_dir, MARKER))
+    assert len(dem.open_run(a.run_dir)) >= 2  # snapshots written
+    assert not b.ok and b.value is None and "ValueError" in b.error and b.traceback
+    assert "run b failed" in capsys.readouterr().err
+
+    # again: a is reused without a cluster; b (its directory repaired) runs now
+    (bad_dir / "checkpoint.h5").unlink()
+    again = run_sweep(scenes, tmp_path, workers=1, progress=False)
+    assert again[0].reused and again[0].ok and again[0].value == a.value
+    assert again[1].ok and not again[1].reused
+
+
+def test_all_reused_starts_no_cluster(tmp_path, scenes, monkeypatch):
+    import compare.sweep as sweep
+
+    scene = scenes["a"]
+    run_dir = tmp_path / f"a-{scene_key(scene)}"
+    run_dir.mkdir()
+    sweep._write_marker(str(run_dir), scene, RunResult("a", str(run_dir), True, value={"t": 1.0}))
+    monkeypatch.setattr(sweep, "_submit_all", lambda *a, **k: pytest.fail("submitted"))
+    (result,) = run_sweep({"a": scene}, tmp_path)
+    assert result.reused and result.value == {"t": 1.0}
+    assert sweep._finished(str(run_dir), scenes["b"]) is None  # another scene's marker does not count
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"scenes": {}}, "scenes"),
+    ({"scenes": {"a b": None}}, "dem.Scene"),
+    ({"workers": 0}, "workers"),
+    ({"threads_per_run": 1.5}, "threads_per_run"),
+    ({"task": "simulate"}, "task"),
+])
+def test_bad_input(tmp_path, scenes, kwargs, match):
+    args = {"scenes": scenes, "out_dir": tmp_path}
+    args.update(kwargs)
+    with pytest.raises(ValueError, match=match):
+        run_sweep(**args)
+
+
+def test_bad_names(tmp_path, scenes):
+    with pytest.raises(ValueError, match="letters"):
+        run_sweep({"a/b": scenes["a"]}, tmp_path)
+    with pytest.raises(ValueError, match="unique"):
+        run_sweep([scenes["a"], scenes["a"]], tmp_path)
