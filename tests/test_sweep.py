@@ -70,3 +70,20 @@ def test_bad_names(tmp_path, scenes):
         run_sweep({"a/b": scenes["a"]}, tmp_path)
     with pytest.raises(ValueError, match="unique"):
         run_sweep([scenes["a"], scenes["a"]], tmp_path)
+
+
+def _light_task(scene, run_dir, threads):
+    if scene.particles.size_ratio > 1.8:
+        raise RuntimeError("too large")
+    return {"ratio": scene.particles.size_ratio, "threads": threads}
+
+
+def test_existing_scheduler_and_a_custom_task(tmp_path, scenes):
+    from distributed import LocalCluster
+
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                      dashboard_address=None) as cluster:
+        results = run_sweep(scenes, tmp_path, task=_light_task, scheduler=cluster.scheduler_address,
+                            threads_per_run=3, progress=False)
+    assert results[0].ok and results[0].value == {"ratio": 1.5, "threads": 3}
+    assert not results[1].ok and results[1].error == "RuntimeError: too large"
