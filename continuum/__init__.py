@@ -18,3 +18,7 @@ __all__ = [
     "steady_profile",
     "steady_profile_mean",
 ]
+
+from continuum.solve import SCHEMES, SolverStats, cell_centres, solve  # noqa: E402
+
+__all__ += ["SCHEMES", "SolverStats", "cell_centres", "solve"]
