@@ -1,0 +1,396 @@
+"""Fits of the steady segregation profile: P_s from eq. (7), and P_s(size ratio) from eq. (13).
+
+``fit_peclet`` is the paper's one-parameter nonlinear regression of eq. (7) to a measured
+phi(zhat), phi0 taken from the data (eq. 10). Its 95% interval is made honest for
+coarse-grained data, whose neighbouring points are strongly correlated (over about one
+Gaussian width), in one of two ways:
+
+- ``method="blocks"`` (phi given as several independent profiles, e.g. averages over
+  consecutive time blocks of a steady run, or several runs): P_s is fitted to the mean
+  profile and to each block; the interval is the t-interval of the block estimates.
+- ``method="hac"`` (one profile): a heteroscedasticity-and-autocorrelation-consistent
+  sandwich variance. With the linearisation ``P - P_true = c . eps`` (c from the Jacobians of
+  eq. 7 in P and in phi0, the latter because phi0 is computed from the same data), the
+  variance ``sum_ij c_i c_j gamma(|i - j|)`` uses the residual autocovariance ``gamma``
+  tapered by a Bartlett window whose length is 6 times the correlation length (the larger of
+  the residuals' own e-folding lag and twice the known coarse-graining width in points);
+  the t quantile uses the effective number of independent points
+  ``n_eff = n / (1 + 2 sum_k w_k rho_k)``.
+
+Residuals of real profiles are partly model error (the inflection near the base, the pure
+large layer on top): the HAC interval counts that as correlated noise, so it is wider than
+a naive ``curve_fit`` interval, which is also reported (``ci95_iid``) for comparison with the
+paper's error bars.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import optimize, stats
+from scipy.integrate import trapezoid
+
+from continuum import steady_profile
+
+__all__ = ["PecletFit", "SaturationFit", "fit_peclet", "fit_saturation", "saturation_curve"]
+
+_P_MAX_FIT = 1.0e3
+_TAPER = 6.0  # Bartlett window length in correlation lengths
+
+
+@dataclass(frozen=True)
+class PecletFit:
+    """Result of :func:`fit_peclet` (read-only).
+
+    Attributes
+    ----------
+    peclet : float
+        Fitted P_s (>= 0).
+    ci95 : (float, float)
+        Honest 95% interval (low clipped at 0).
+    stderr : float
+        Standard error of P_s.
+    ci95_iid : (float, float)
+        The naive interval that treats points as independent (like MATLAB's nlparci).
+    phi0 : float
+        Mean concentration used (eq. 10).
+    zhat, phi, fitted, residuals : ndarray, shape (n,)
+        Scaled heights, the (mean) measured profile, eq. (7) at the fit, phi - fitted.
+    n_eff : float
+        Effective number of independent points (HAC) or of blocks.
+    method : str
+        ``"hac"`` or ``"blocks"``.
+    block_peclets : ndarray or None
+        P_s of each block (method ``"blocks"``).
+    """
+
+    peclet: float
+    ci95: tuple
+    stderr: float
+    ci95_iid: tuple
+    phi0: float
+    zhat: np.ndarray = field(repr=False)
+    phi: np.ndarray = field(repr=False)
+    fitted: np.ndarray = field(repr=False)
+    residuals: np.ndarray = field(repr=False)
+    n_eff: float = np.nan
+    method: str = "hac"
+    block_peclets: np.ndarray | None = field(default=None, repr=False)
+    scaling: str | None = None
+
+    def to_dict(self):
+        """Plain dict (what ``compare.figures.fig4_profiles`` reads)."""
+        return {k: getattr(self, k) for k in self.__dataclass_fields__}
+
+
+# --------------------------------------------------------------------------- helpers
+def _check_profile(zhat, phi):
+    z = np.asarray(zhat, dtype=float)
+    y = np.asarray(phi, dtype=float)
+    if z.ndim != 1 or z.size < 5:
+        raise ValueError(f"zhat: must be 1D with at least 5 points, got shape {z.shape}")
+    if y.ndim not in (1, 2) or y.shape[-1] != z.size:
+        raise ValueError(f"phi: must have shape ({z.size},) or (n_blocks, {z.size}) to match "
+                         f"zhat, got {y.shape}")
+    if not np.all(np.isfinite(z)) or np.any(np.diff(z) <= 0):
+        raise ValueError("zhat: must be finite and strictly increasing")
+    if z[0] < -1e-9 or z[-1] > 1 + 1e-9:
+        raise ValueError(f"zhat = [{z[0]:g}, {z[-1]:g}]: must lie in [0, 1] (eq. 9)")
+    if not np.all(np.isfinite(y)):
+        raise ValueError("phi: must be finite (NaN where there are no particles?)")
+    if np.any(y < -0.5) or np.any(y > 1.5):
+        raise ValueError(f"phi: values {y.min():g} .. {y.max():g} are far outside [0, 1]")
+    return z, y
+
+
+def _mean_weights(z):
+    """Weights w with phi0 = w . phi: the trapezoid rule over [z0, z_end] / (z_end - z0)."""
+    w = np.zeros(z.size)
+    dz = np.diff(z)
+    w[:-1] += dz / 2
+    w[1:] += dz / 2
+    return w / (z[-1] - z[0])
+
+
+def _phi0_from(z, y):
+    return float(trapezoid(y, z) / (z[-1] - z[0]))
+
+
+def _sse(p, z, y, phi0):
+    return float(np.sum((y - steady_profile(z, phi0, p)) ** 2))
+
+
+def _fit_one(z, y, phi0):
+    """Least-squares P_s of eq. (7) with phi0 fixed: a grid search, then a bounded refine."""
+    grid = np.concatenate([[0.0], np.logspace(-2, np.log10(_P_MAX_FIT), 80)])
+    sse = np.sum((y[None, :] - steady_profile(z[None, :], phi0, grid[:, None])) ** 2, axis=1)
+    k = int(np.argmin(sse))
+    lo, hi = grid[max(k - 1, 0)], grid[min(k + 1, grid.size - 1)]
+    if hi <= lo:
+        return float(grid[k])
+    res = optimize.minimize_scalar(_sse, bounds=(lo, hi), args=(z, y, phi0), method="bounded",
+                                   options={"xatol": 1e-8 * max(1.0, hi)})
+    return float(res.x) if res.fun <= sse[k] else float(grid[k])
+
+
+def _jacobians(z, phi0, p):
+    h = 1e-6 * max(1.0, p)
+    jp = (steady_profile(z, phi0, p + h) - steady_profile(z, phi0, max(p - h, 0.0))) / (
+        p + h - max(p - h, 0.0))
+    e = 1e-6
+    jphi0 = (steady_profile(z, min(phi0 + e, 1 - 1e-12), p)
+             - steady_profile(z, max(phi0 - e, 1e-12), p)) / (2 * e)
+    return jp, jphi0
+
+
+def _lag_sums(a, b, max_lag):
+    """(1/n) sum_i a_i b_{i+k} + a_{i+k} b_i over i, for k = 0..max_lag (symmetrised)."""
+    n = a.size
+    full = np.correlate(b, a, mode="full")[n - 1: n + max_lag]  # sum_i a_i b_{i+k}
+    back = np.correlate(a, b, mode="full")[n - 1: n + max_lag]  # sum_i b_i a_{i+k}
+    return (full + back) / (2.0 * n)
+
+
+def _correlation(lags, lam, alpha):
+    return np.exp(-((lags / lam) ** alpha))
+
+
+def _residual_model(r, proj, lam, alpha, max_lag):
+    """Expected lag sums of the residuals M eps with Cov(eps) = R(lam, alpha), M = I - P.
+
+    ``proj`` is the rank-2 linearised fit, ``P = J c^T + K w^T`` given as pairs (u, v) with
+    ``P = sum u v^T``. Returns the correlation matrix R and the expected (1/n) sum_i
+    (M R M^T)_{i, i+k} for k = 0..max_lag.
+    """
+    n = r.size
+    lags = np.arange(n)
+    rho = _correlation(lags, lam, alpha)
+    R = rho[np.abs(lags[:, None] - lags[None, :])]
+    diag = np.array([(n - k) * rho[k] for k in range(max_lag + 1)]) / n
+    out = diag.copy()
+    for u, v in proj:
+        Rv = R @ v
+        out -= 2.0 * _lag_sums(u, Rv, max_lag)
+    for u1, v1 in proj:
+        for u2, v2 in proj:
+            out += _lag_sums(u1, u2, max_lag) * float(v1 @ R @ v2)
+    return R, out
+
+
+def _model_variance(r, c, proj, corr_points):
+    """Variance of c . eps under a fitted stationary correlation model of the noise.
+
+    The noise correlation is taken as exp(-(k / lam)^alpha), alpha = 1 (AR(1)-like) or 2
+    (Gaussian: coarse-grained white noise), with lam >= the known correlation in points;
+    lam, alpha are chosen to match the residual autocorrelation *as the fit distorts it*
+    (the expected autocorrelation of M eps, M the linearised residual maker), and the noise
+    scale from ``r . r = s^2 tr(M R M^T)``, unbiased under the model. Returns the variance
+    and the Satterthwaite degrees of freedom of s^2, ``tr(A)^2 / tr(A^2)``, A = M R M^T.
+    """
+    n = r.size
+    max_lag = max(2, min(n // 3, n - 2))
+    emp = np.array([float(r[: n - k] @ r[k:]) for k in range(max_lag + 1)]) / n
+    if emp[0] <= 0:
+        return 0.0, float(n - 1)
+    lam_lo = max(0.2, corr_points)
+    lams = np.geomspace(lam_lo, max(lam_lo * 1.01, n / 2.0), 24)
+    # match the residual autocorrelation up to its first zero (where it carries signal)
+    emp_rho = emp / emp[0]
+    cut = np.flatnonzero(emp_rho <= 0)
+    kmax = max(int(cut[0]) if cut.size else max_lag, 2)
+    best = None
+    for alpha in (1.0, 2.0):
+        for lam in lams:
+            R, model = _residual_model(r, proj, lam, alpha, kmax)
+            if model[0] <= 0:
+                continue
+            miss = float(np.sum((emp_rho[1:kmax + 1] - model[1:] / model[0]) ** 2))
+            if best is None or miss < best[0]:
+                best = (miss, lam, alpha, R, model[0])
+    _, lam, alpha, R, m0 = best
+    s2 = emp[0] / m0
+    var = s2 * float(c @ R @ c)
+    # A = M R M^T, formed for the Satterthwaite degrees of freedom
+    A = R.copy()
+    Rv = [R @ v for _, v in proj]
+    for (u, _), rv in zip(proj, Rv):
+        A -= np.outer(u, rv) + np.outer(rv, u)
+    for u1, v1 in proj:
+        for (u2, _), rv2 in zip(proj, Rv):
+            A += float(v1 @ rv2) * np.outer(u1, u2)  # u1 (v1^T R v2) u2^T
+    dof = float(np.trace(A) ** 2 / np.sum(A * A))
+    return var, dof
+
+
+# --------------------------------------------------------------------------- P_s
+def fit_peclet(zhat, phi, *, phi0=None, correlation_length=None, method="auto",
+               confidence=0.95, scaling=None):
+    """Fit P_s of the steady profile, eq. (7), to a measured phi(zhat) (only P_s is free).
+
+    Parameters
+    ----------
+    zhat : array_like, shape (n,)
+        Scaled heights in [0, 1] (eq. 9), increasing (uniform spacing for ``hac``).
+    phi : array_like, shape (n,) or (n_blocks, n)
+        Small-particle concentration: one time-averaged profile, or several independent
+        ones (time blocks or runs) on the same zhat.
+    phi0 : float, optional
+        Mean concentration (eq. 10); default the trapezoid mean of the (mean) data over
+        zhat. When given, its uncertainty is not propagated.
+    correlation_length : float, optional
+        Correlation length of the noise in zhat units, e.g. the coarse-graining width over
+        the flow depth (``scale`` puts it in ``attrs['correlation_length']``). The HAC
+        window uses at least twice this; default: only the residuals' own e-folding lag.
+    method : {"auto", "hac", "blocks"}
+        ``auto``: ``blocks`` when phi has >= 4 blocks, else ``hac`` (see the module docstring).
+    confidence : float
+        Level of the interval ``ci95`` (default 0.95).
+    scaling : str, optional
+        Label stored on the result (``"f"`` or ``"d"``).
+
+    Returns
+    -------
+    PecletFit
+    """
+    z, y = _check_profile(zhat, phi)
+    if method not in ("auto", "hac", "blocks"):
+        raise ValueError(f"method = {method!r}: must be 'auto', 'hac' or 'blocks'")
+    if not 0 < confidence < 1:
+        raise ValueError(f"confidence = {confidence!r}: must be in (0, 1)")
+    blocks = y if y.ndim == 2 else None
+    if method == "auto":
+        method = "blocks" if blocks is not None and blocks.shape[0] >= 4 else "hac"
+    if method == "blocks" and (blocks is None or blocks.shape[0] < 2):
+        raise ValueError("method = 'blocks': phi must have shape (n_blocks >= 2, n)")
+    ymean = y.mean(axis=0) if blocks is not None else y
+    given_phi0 = phi0 is not None
+    if given_phi0:
+        phi0 = float(phi0)
+        if not 0 < phi0 < 1:
+            raise ValueError(f"phi0 = {phi0!r}: must be in the open interval (0, 1)")
+    else:
+        phi0 = _phi0_from(z, ymean)
+        if not 0 < phi0 < 1:
+            raise ValueError(f"phi: its mean {phi0:g} (phi0, eq. 10) must be in (0, 1)")
+    p = _fit_one(z, ymean, phi0)
+    fitted = steady_profile(z, phi0, p)
+    r = ymean - fitted
+    n = z.size
+    jp, jphi0 = _jacobians(z, phi0, p)
+    jj = float(jp @ jp)
+    if jj <= 0:
+        raise ValueError("phi: eq. (7) does not depend on P_s here (flat profile at P_s = "
+                         f"{p:g}); cannot fit")
+    q = stats.t.ppf(0.5 + confidence / 2, max(n - 1, 1))
+    se_iid = np.sqrt(float(r @ r) / (n - 1) / jj)
+    ci_iid = (max(p - q * se_iid, 0.0), p + q * se_iid)
+    block_p = None
+    if method == "blocks":
+        block_p = np.array([_fit_one(z, yb, phi0 if given_phi0 else _phi0_from(z, yb))
+                            for yb in blocks])
+        nb = block_p.size
+        se = float(np.std(block_p, ddof=1) / np.sqrt(nb))
+        dof = nb - 1
+        n_eff = float(nb)
+    else:
+        w = _mean_weights(z)
+        if given_phi0:
+            c = jp / jj
+            proj = [(jp, c)]
+        else:
+            c = (jp - w * float(jphi0 @ jp)) / jj
+            proj = [(jp, c), (jphi0, w)]
+        dz = (z[-1] - z[0]) / (n - 1)
+        corr_points = 2.0 * correlation_length / dz if correlation_length else 0.0
+        var, dof = _model_variance(r, c, proj, corr_points)
+        se = float(np.sqrt(var))
+        n_eff = dof + 1.0
+        dof = max(dof, 1.0)
+    qt = stats.t.ppf(0.5 + confidence / 2, dof)
+    return PecletFit(
+        peclet=p, ci95=(max(p - qt * se, 0.0), p + qt * se), stderr=se, ci95_iid=ci_iid,
+        phi0=phi0, zhat=z, phi=ymean, fitted=fitted, residuals=r, n_eff=n_eff, method=method,
+        block_peclets=block_p, scaling=scaling,
+    )
+
+
+# --------------------------------------------------------------------------- eq. (13)
+def saturation_curve(size_ratio, p_max, k):
+    """Eq. (13): P_s = P_max (1 - exp(-k (sigma^-1 - 1))), sigma^-1 = d_l / d_s."""
+    return p_max * (1.0 - np.exp(-k * (np.asarray(size_ratio, dtype=float) - 1.0)))
+
+
+@dataclass(frozen=True)
+class SaturationFit:
+    """Result of :func:`fit_saturation`: P_max, k with 95% intervals, covariance, residuals."""
+
+    p_max: float
+    k: float
+    ci95_p_max: tuple
+    ci95_k: tuple
+    covariance: np.ndarray = field(repr=False)
+    residuals: np.ndarray = field(repr=False)
+    reduced_chi2: float = np.nan
+
+
+def fit_saturation(size_ratios, peclets, *, ci95=None, stderr=None, confidence=0.95):
+    """Fit P_max and k of eq. (13) to P_s measured at several size ratios.
+
+    Parameters
+    ----------
+    size_ratios : array_like, shape (m,)
+        sigma^-1 = d_l / d_s, each > 1; at least 3 distinct values.
+    peclets : array_like, shape (m,)
+        Measured P_s.
+    ci95 : array_like, shape (m, 2), optional
+        The 95% intervals of each P_s (e.g. ``PecletFit.ci95``); weights the fit by
+        sigma_i = (high - low) / (2 * 1.96).
+    stderr : array_like, shape (m,), optional
+        Standard errors of P_s instead of ``ci95``.
+    confidence : float
+        Interval level (default 0.95).
+
+    Returns
+    -------
+    SaturationFit
+        Wald intervals from the fit's covariance with a t quantile (m - 2 dof). With weights,
+        the covariance is scaled up by the reduced chi^2 when that exceeds 1 (scatter larger
+        than the error bars is not hidden); without, by the residual variance.
+    """
+    x = np.asarray(size_ratios, dtype=float)
+    y = np.asarray(peclets, dtype=float)
+    if x.ndim != 1 or y.shape != x.shape:
+        raise ValueError(f"size_ratios, peclets: must be 1D of one length, got {x.shape}, {y.shape}")
+    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
+        raise ValueError("size_ratios, peclets: must be finite")
+    if np.any(x <= 1):
+        raise ValueError(f"size_ratios = {x.tolist()}: each must be > 1 (d_l / d_s)")
+    if np.unique(x).size < 3:
+        raise ValueError("size_ratios: need at least 3 distinct values for 2 parameters")
+    sigma = None
+    if ci95 is not None:
+        ci = np.asarray(ci95, dtype=float)
+        if ci.shape != (x.size, 2) or np.any(ci[:, 1] <= ci[:, 0]):
+            raise ValueError(f"ci95: must have shape ({x.size}, 2) with low < high")
+        sigma = (ci[:, 1] - ci[:, 0]) / (2 * 1.959964)
+    elif stderr is not None:
+        sigma = np.asarray(stderr, dtype=float)
+        if sigma.shape != x.shape or np.any(~(sigma > 0)):
+            raise ValueError(f"stderr: must have shape {x.shape} with every value > 0")
+    p0 = (max(float(y.max()), 1e-3), 5.0)
+    popt, pcov = optimize.curve_fit(saturation_curve, x, y, p0=p0, sigma=sigma,
+                                    absolute_sigma=sigma is not None, maxfev=20000)
+    res = y - saturation_curve(x, *popt)
+    dof = max(x.size - 2, 1)
+    chi2 = float(np.sum((res / sigma) ** 2)) / dof if sigma is not None else np.nan
+    if sigma is not None and chi2 > 1:
+        pcov = pcov * chi2
+    q = stats.t.ppf(0.5 + confidence / 2, dof)
+    se = np.sqrt(np.diag(pcov))
+    return SaturationFit(
+        p_max=float(popt[0]), k=float(popt[1]),
+        ci95_p_max=(float(popt[0] - q * se[0]), float(popt[0] + q * se[0])),
+        ci95_k=(float(popt[1] - q * se[1]), float(popt[1] + q * se[1])),
+        covariance=pcov, residuals=res, reduced_chi2=chi2,
+    )

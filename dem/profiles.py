@@ -1,0 +1,307 @@
+"""Depth profiles of a run over time (eqs. 3-5 at every output time) and their averages.
+
+``profiles(run_dir)`` coarse-grains every snapshot of a run directory (our DEM's
+``snapshots/*.h5``, or LAMMPS text dumps of ``shared/peers/in.chute_seg``) with
+:func:`dem.coarse_grain` on one common height grid and returns an ``xarray.Dataset`` with
+dims ``(t, z)``: volume fractions, ``phi``, ``density``, velocities, ``temperature`` and
+``stress_zz`` (contact plus kinetic; the weight of the material above when the snapshots
+carry no contacts), plus the centres of mass of small, large and all flowing particles over
+``t`` (the paper's Fig. 3). It is saved as ``RUN_DIR/profiles.nc``.
+
+``time_average`` and ``block_average`` average over a time window; ``phi`` is recomputed
+as the ratio of the averaged volumes (not the average of ratios).
+"""
+
+from __future__ import annotations
+
+import glob
+import json
+import math
+import os
+
+import numpy as np
+import xarray as xr
+
+from dem.coarse_grain import coarse_grain
+
+__all__ = ["profiles", "profiles_from_snapshots", "centres_of_mass", "time_average",
+           "block_average", "PROFILES_FILE"]
+
+PROFILES_FILE = "profiles.nc"
+_VERSION = 1
+_LAMMPS_PATTERNS = ("*.dump.*", "*.dump", "*.start.txt", "*.end.txt", "*.lammpstrj")
+
+
+def _gravity(inclination_deg):
+    th = math.radians(inclination_deg)
+    return (math.sin(th), 0.0, -math.cos(th))
+
+
+def _contacts(snap):
+    if snap.contact_i.size == 0:
+        return None
+    return {"i": snap.contact_i, "force": snap.contact_force, "branch": snap.contact_branch}
+
+
+def default_grid(snapshots, dz=0.1, width=0.5):
+    """A height grid covering every particle of every snapshot with 4 widths to spare [d_s]."""
+    lo = min(float(np.min(s.positions[:, 2])) for s in snapshots) - 4 * width
+    hi = max(float(np.max(s.positions[:, 2] + s.diameters / 2)) for s in snapshots) + 4 * width
+    return np.arange(math.floor(lo / dz), math.ceil(hi / dz) + 1) * dz
+
+
+def centres_of_mass(snapshots):
+    """Mass-weighted mean heights of small, large and all flowing particles over time.
+
+    Returns an ``xarray.Dataset`` over ``t`` with ``com_small``, ``com_large``, ``com_all``
+    [d_s] (NaN for a species with no particle).
+    """
+    t = np.array([s.t for s in snapshots], dtype=float)
+    out = {"com_small": [], "com_large": [], "com_all": []}
+    for s in snapshots:
+        m = s.diameters**3
+        z = s.positions[:, 2]
+        for key, mask in (("com_small", s.small), ("com_large", s.large), ("com_all", ~s.fixed)):
+            out[key].append(float(np.average(z[mask], weights=m[mask])) if mask.any() else math.nan)
+    ds = xr.Dataset({k: ("t", np.array(v)) for k, v in out.items()}, coords={"t": t})
+    for k in out:
+        ds[k].attrs.update(units="d_s", long_name=f"centre of mass height ({k[4:]} particles)")
+    return ds
+
+
+def profiles_from_snapshots(snapshots, *, z=None, dz=0.1, width=0.5, stress="auto", attrs=None):
+    """Coarse-grain a time series of snapshots (:class:`dem.Snapshot`) on one grid.
+
+    Parameters
+    ----------
+    snapshots : sequence of dem.Snapshot
+        In time order (strictly increasing ``t``).
+    z : array_like, optional
+        Height grid [d_s]; default :func:`default_grid` with spacing ``dz``.
+    dz : float, optional
+        Grid spacing of the default grid [d_s] (0.1 = width / 5).
+    width : float, optional
+        Standard deviation of the Gaussian (eq. 5) [d_s].
+    stress : {"auto", "contacts", "weight"}
+        ``stress_zz`` from contacts plus kinetic stress (``"contacts"``), from the weight of
+        the material above (``"weight"``, exact in steady uniform flow), or contacts where a
+        snapshot has them and weight otherwise (``"auto"``).
+    attrs : dict, optional
+        Extra global attributes (e.g. the scene's TOML text).
+
+    Returns
+    -------
+    xarray.Dataset
+        Dims ``(t, z)``: the variables of :func:`dem.coarse_grain` (``stress_zz`` always)
+        and, over ``t``, ``com_small``, ``com_large``, ``com_all``.
+    """
+    snapshots = list(snapshots)
+    if not snapshots:
+        raise ValueError("snapshots: is empty; need at least one snapshot")
+    if stress not in ("auto", "contacts", "weight"):
+        raise ValueError(f"stress = {stress!r}: must be 'auto', 'contacts' or 'weight'")
+    if not (math.isfinite(dz) and dz > 0):
+        raise ValueError(f"dz = {dz!r}: must be a finite number > 0")
+    t = np.array([s.t for s in snapshots], dtype=float)
+    if np.any(np.diff(t) <= 0):
+        raise ValueError("snapshots: times must be strictly increasing")
+    grid = default_grid(snapshots, dz, width) if z is None else np.asarray(z, dtype=float)
+    frames, sources = [], set()
+    for s in snapshots:
+        contacts = _contacts(s) if stress != "weight" else None
+        if stress == "contacts" and contacts is None:
+            raise ValueError(f"stress = 'contacts': the snapshot at t = {s.t:g} has no contacts")
+        cg = coarse_grain(
+            s.positions, s.diameters, s.small, area=s.box_length * s.box_width, z=grid,
+            width=width, velocities=s.velocities, fixed=s.fixed, contacts=contacts,
+            gravity=None if contacts is not None else _gravity(s.inclination),
+        )
+        sources.add(cg.attrs["stress_source"])
+        frames.append(cg.drop_vars([v for v in ("stress_xz",) if v in cg and contacts is None]))
+    keep = set.intersection(*(set(f.data_vars) for f in frames))
+    ds = xr.concat([f[sorted(keep)] for f in frames], dim="t", combine_attrs="drop_conflicts")
+    ds = ds.assign_coords(t=t)
+    ds.t.attrs.update(units="sqrt(d_s/g)", long_name="time")
+    ds = ds.merge(centres_of_mass(snapshots))
+    s0 = snapshots[0]
+    ds.attrs.update(
+        width=float(width), dz=float(dz) if z is None else float(np.mean(np.diff(grid))),
+        area=float(s0.box_length * s0.box_width), box_length=float(s0.box_length),
+        box_width=float(s0.box_width), inclination=float(s0.inclination),
+        stress_source=",".join(sorted(sources)), n_snapshots=len(snapshots),
+        segcal_profiles_version=_VERSION,
+    )
+    ds.attrs.pop("n_particles", None)
+    d_small = s0.diameters[s0.small]
+    d_large = s0.diameters[s0.large]
+    if d_small.size and d_large.size:
+        ds.attrs["size_ratio"] = float(np.median(d_large) / np.median(d_small))
+    for key in ("n_small", "n_large", "n_fixed"):
+        ds.attrs[key] = int(frames[0].attrs[key])
+    ds.attrs.update(attrs or {})
+    return ds
+
+
+# --------------------------------------------------------------------------- run directories
+def _lammps_files(run_dir):
+    found = set()
+    for pat in _LAMMPS_PATTERNS:
+        found.update(glob.glob(os.path.join(run_dir, pat)))
+    return sorted(p for p in found if os.path.isfile(p) and not p.endswith((".nc", ".json")))
+
+
+def _lammps_settings(run_dir):
+    """d_s, g, dt, inclination and wall height from the gen_init.py JSON beside the dumps."""
+    out = {}
+    for path in sorted(glob.glob(os.path.join(run_dir, "*.json"))):
+        try:
+            with open(path) as f:
+                p = json.load(f)
+        except (OSError, ValueError):
+            continue
+        if {"d_s", "g", "dt"} <= set(p):
+            out = dict(length=float(p["d_s"]), g=float(p["g"]), dt=float(p["dt"]))
+            if "angle_deg" in p:
+                out["inclination"] = float(p["angle_deg"])
+            if "wall_z" in p:
+                out["wall_z"] = float(p["wall_z"]) / float(p["d_s"])
+            break
+    return out
+
+
+def read_run(run_dir, *, t_min=-np.inf, t_max=np.inf, lammps=None):
+    """Snapshots of a run directory: ours (``snapshots/*.h5``) or LAMMPS text dumps.
+
+    ``lammps`` (a dict of :func:`dem.read_lammps_dump` keywords) overrides what the
+    gen_init.py JSON beside the dumps says (d_s, g, dt, inclination).
+    Returns (snapshots, attrs) with attrs holding the scene's TOML text where there is one.
+    """
+    run_dir = os.fspath(run_dir)
+    if not os.path.isdir(run_dir):
+        raise ValueError(f"run_dir = {run_dir!r}: not a directory")
+    attrs = {}
+    if glob.glob(os.path.join(run_dir, "snapshots", "*.h5")):
+        from dem.snapshots import read_snapshots
+
+        snaps = read_snapshots(run_dir, t_min=t_min, t_max=t_max)
+        scene = os.path.join(run_dir, "scene.toml")
+        if os.path.exists(scene):
+            with open(scene) as f:
+                attrs["scene"] = f.read()
+        attrs["source"] = "segcal-dem"
+    else:
+        files = _lammps_files(run_dir)
+        if not files:
+            raise ValueError(f"run_dir = {run_dir!r}: holds neither snapshots/*.h5 nor LAMMPS "
+                             f"dumps ({', '.join(_LAMMPS_PATTERNS)})")
+        from dem.lammps_dump import read_lammps_run
+
+        kw = _lammps_settings(run_dir)
+        kw.update(lammps or {})
+        snaps = [s for s in read_lammps_run(files, **kw) if t_min <= s.t <= t_max]
+        attrs["source"] = "lammps"
+        attrs["lammps_settings"] = json.dumps(kw)
+    if not snaps:
+        raise ValueError(f"run_dir = {run_dir!r}: no snapshot with {t_min} <= t <= {t_max}")
+    return snaps, attrs
+
+
+def profiles(run_dir, *, z=None, dz=0.1, width=0.5, stress="auto", t_min=-np.inf,
+             t_max=np.inf, save=True, recompute=False, lammps=None):
+    """The coarse-grained time series of a run, saved as ``RUN_DIR/profiles.nc``.
+
+    Parameters
+    ----------
+    run_dir : str or path-like
+        A run directory of our DEM (``snapshots/*.h5``, see docs/dem.md) or a directory of
+        LAMMPS text dumps (with the gen_init.py ``.json`` for units and dt, or ``lammps``).
+    z, dz, width, stress
+        As :func:`profiles_from_snapshots`.
+    t_min, t_max : float, optional
+        Only snapshots with ``t_min <= t <= t_max`` [sqrt(d_s/g)].
+    save : bool
+        Write ``profiles.nc`` into the run directory.
+    recompute : bool
+        Ignore an existing ``profiles.nc``. Otherwise it is reused when it was made with the
+        same width, dz, time range and number of snapshots.
+    lammps : dict, optional
+        Keywords for :func:`dem.read_lammps_dump` (``length``, ``g``, ``dt``, ...).
+
+    Returns
+    -------
+    xarray.Dataset
+        Dims ``(t, z)``; see :func:`profiles_from_snapshots`.
+    """
+    snaps, attrs = read_run(run_dir, t_min=t_min, t_max=t_max, lammps=lammps)
+    path = os.path.join(os.fspath(run_dir), PROFILES_FILE)
+    if not recompute and z is None and os.path.exists(path):
+        with xr.open_dataset(path) as old:
+            ok = (old.attrs.get("segcal_profiles_version") == _VERSION
+                  and old.attrs.get("width") == width and old.attrs.get("dz") == dz
+                  and old.attrs.get("n_snapshots") == len(snaps)
+                  and old.sizes.get("t") == len(snaps)
+                  and np.allclose(old.t.values, [s.t for s in snaps]))
+            if ok:
+                return old.load()
+    ds = profiles_from_snapshots(snaps, z=z, dz=dz, width=width, stress=stress, attrs=attrs)
+    if save:
+        tmp = path + ".tmp"
+        ds.to_netcdf(tmp, engine="h5netcdf")
+        os.replace(tmp, path)
+    return ds
+
+
+# --------------------------------------------------------------------------- averages
+_VOLUMES = ("volume_small", "volume_large", "volume")
+
+
+def _window(ds, t_min, t_max):
+    t_min = -np.inf if t_min is None else t_min
+    t_max = np.inf if t_max is None else t_max
+    sel = ds.sel(t=slice(t_min, t_max))
+    if sel.sizes["t"] == 0:
+        raise ValueError(f"window [{t_min}, {t_max}]: holds no output time (the run covers "
+                         f"t = {float(ds.t[0]):g} .. {float(ds.t[-1]):g})")
+    return sel
+
+
+def _ratio_phi(ds):
+    vol = ds["volume"]
+    return (ds["volume_small"] / vol.where(vol > 1e-6)).rename("phi")
+
+
+def time_average(ds, t_min=None, t_max=None):
+    """Average a (t, z) profile set over ``t_min <= t <= t_max``; ``phi`` from mean volumes.
+
+    Returns a Dataset over ``z`` (the ``com_*`` series are averaged too) with attrs
+    ``t_min``, ``t_max``, ``n_times``.
+    """
+    sel = _window(ds, t_min, t_max)
+    out = sel.mean("t", keep_attrs=True)
+    out["phi"] = _ratio_phi(out)
+    out.attrs.update(t_min=float(sel.t[0]), t_max=float(sel.t[-1]), n_times=int(sel.sizes["t"]))
+    return out
+
+
+def block_average(ds, n_blocks, t_min=None, t_max=None):
+    """Split the window into ``n_blocks`` consecutive blocks of output times and average each.
+
+    Returns a Dataset with dims ``(block, z)`` (and the block's mean time ``t_block``). Blocks
+    longer than the correlation time of the profiles are close to independent samples: the
+    spread of fits over blocks gives an honest interval (:func:`compare.fit_peclet`).
+    """
+    if isinstance(n_blocks, bool) or not isinstance(n_blocks, (int, np.integer)) or n_blocks < 1:
+        raise ValueError(f"n_blocks = {n_blocks!r}: must be an integer >= 1")
+    sel = _window(ds, t_min, t_max)
+    nt = sel.sizes["t"]
+    if n_blocks > nt:
+        raise ValueError(f"n_blocks = {n_blocks}: more than the {nt} output times in the window")
+    edges = np.linspace(0, nt, n_blocks + 1).round().astype(int)
+    blocks = []
+    for a, b in zip(edges[:-1], edges[1:]):
+        blk = sel.isel(t=slice(a, b))
+        m = blk.mean("t", keep_attrs=True)
+        m["phi"] = _ratio_phi(m)
+        m = m.assign_coords(t_block=float(blk.t.mean()))
+        blocks.append(m)
+    return xr.concat(blocks, dim="block", combine_attrs="override")
