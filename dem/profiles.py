@@ -23,9 +23,12 @@ import numpy as np
 import xarray as xr
 
 from dem.coarse_grain import coarse_grain
+from dem.lammps_dump import read_lammps_dump, read_lammps_run
 
 __all__ = ["profiles", "profiles_from_snapshots", "centres_of_mass", "time_average",
-           "block_average", "PROFILES_FILE"]
+           "block_average", "read_run", "default_grid", "PROFILES_FILE",
+           # re-exported so that dem/__init__.py needs one line for all of issue 4
+           "coarse_grain", "read_lammps_dump", "read_lammps_run"]
 
 PROFILES_FILE = "profiles.nc"
 _VERSION = 1
@@ -194,8 +197,6 @@ def read_run(run_dir, *, t_min=-np.inf, t_max=np.inf, lammps=None):
         if not files:
             raise ValueError(f"run_dir = {run_dir!r}: holds neither snapshots/*.h5 nor LAMMPS "
                              f"dumps ({', '.join(_LAMMPS_PATTERNS)})")
-        from dem.lammps_dump import read_lammps_run
-
         kw = _lammps_settings(run_dir)
         kw.update(lammps or {})
         snaps = [s for s in read_lammps_run(files, **kw) if t_min <= s.t <= t_max]
