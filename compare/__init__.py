@@ -3,7 +3,7 @@
 # Lazy (PEP 562) so that ``segcal --help`` does not pay for scipy: name -> module.
 _LAZY = {
     "flow_bounds": "compare.bounds", "scale": "compare.bounds",
-    "fit_peclet": "compare.fit", "fit_saturation": "compare.fit",
+    "fit_peclet": "compare.fit", "fit_saturation": "compare.fit", "fit_profiles": "compare.fit",
     "steady_state": "compare.steady", "steady_window": "compare.steady",
     "NotSteadyError": "compare.steady",
 }

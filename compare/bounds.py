@@ -4,7 +4,9 @@ Following Weinhart et al. (2012) the paper defines the base b and the free surfa
 the downward normal stress sigma_zz, which is lithostatic in steady uniform flow: cut it at
 ``(1 - kappa)`` and ``kappa`` of its maximum (eq. 11a-b: heights z1, z2) and extrapolate the
 straight line through (z1, z2) to the maximum and to zero (eq. 11c). The surface of the dense
-layer s_d is where the density has dropped to ``(1 - 2 kappa)`` of its maximum (eq. 12).
+layer s_d is where the density has dropped to ``(1 - 2 kappa)`` of its maximum (eq. 12); the
+maximum is taken above a basal band (``base_exclusion``), whose packing of small particles
+into the rough base is denser than the flow (see :func:`flow_bounds`).
 
 :func:`scale` maps heights to zhat = (z - b) / (s - b) in [0, 1] (eq. 9) and computes
 phi0 = (1 / (s - b)) int_b^s phi dz (eq. 10).
@@ -15,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 import xarray as xr
 from scipy.integrate import trapezoid
+from scipy.ndimage import gaussian_filter1d
 
 __all__ = ["flow_bounds", "scale", "KAPPA"]
 
@@ -37,7 +40,7 @@ def _crossing(z, f, level, k):
     return float(z[k] + (level - f0) * (z[k + 1] - z[k]) / (f1 - f0))
 
 
-def _bounds_1d(z, stress, density, kappa):
+def _bounds_1d(z, stress, density, kappa, base_exclusion, smoothing):
     good = np.isfinite(stress)
     if good.sum() < 3:
         raise ValueError("profiles: stress_zz has fewer than 3 finite values")
@@ -69,7 +72,16 @@ def _bounds_1d(z, stress, density, kappa):
     if density is not None:
         rho = np.where(np.isfinite(density), density, 0.0)
         inside = z <= s_f
-        rmax = rho[inside].max()
+        bulk = inside & (z >= b + base_exclusion)
+        if smoothing > 0:  # normalised convolution over z >= b + base_exclusion only
+            sig = smoothing / float(np.mean(np.diff(z)))
+            keep = (z >= b + base_exclusion).astype(float)
+            num = gaussian_filter1d(rho * keep, sig, mode="nearest")
+            den = gaussian_filter1d(keep, sig, mode="nearest")
+            smooth = np.where(keep > 0, num / np.where(den > 0, den, 1.0), rho)
+        else:
+            smooth = rho
+        rmax = smooth[bulk].max() if bulk.any() else smooth[inside].max()
         level = (1 - 2 * kappa) * rmax
         dense = np.flatnonzero(inside & (rho >= level))
         kd = int(dense[-1])
@@ -77,7 +89,7 @@ def _bounds_1d(z, stress, density, kappa):
     return b, s_f, s_d, z1, z2
 
 
-def flow_bounds(profiles, kappa=KAPPA):
+def flow_bounds(profiles, kappa=KAPPA, *, base_exclusion=2.0, density_smoothing=1.0):
     """Base b, free surface s_f (eq. 11) and dense-layer surface s_d (eq. 12).
 
     Parameters
@@ -87,6 +99,17 @@ def flow_bounds(profiles, kappa=KAPPA):
         for s_d, ``density``; e.g. :func:`dem.profiles` or :func:`dem.time_average`.
     kappa : float, optional
         Cut-off fraction, in (0, 0.25); the paper's 0.01.
+    base_exclusion : float, optional
+        The maximum density of eq. (12) is taken over ``[b + base_exclusion, s_f]`` [units of
+        z; default 2 d_s]: the small particles packed into the rough base make a density peak
+        there that is not the dense flowing layer's density, and would push s_d down to the
+        base. 0 gives the literal eq. (12) (maximum over the whole flow).
+    density_smoothing : float, optional
+        Standard deviation [units of z; default 1 d_s] of an extra Gaussian smoothing of the
+        density for the *maximum* of eq. (12) only (the crossing is found on the density
+        itself): layering of the particles (period about one large diameter) makes the
+        coarse-grained density oscillate by more than 2 kappa, and the maximum of a layer
+        peak would put s_d inside the dense layer. 0 turns it off.
 
     Returns
     -------
@@ -96,6 +119,12 @@ def flow_bounds(profiles, kappa=KAPPA):
         density. attrs: ``kappa``.
     """
     kappa = _check_kappa(kappa)
+    density_smoothing = float(density_smoothing)
+    if not (np.isfinite(density_smoothing) and density_smoothing >= 0):
+        raise ValueError(f"density_smoothing = {density_smoothing!r}: must be finite and >= 0")
+    base_exclusion = float(base_exclusion)
+    if not (np.isfinite(base_exclusion) and base_exclusion >= 0):
+        raise ValueError(f"base_exclusion = {base_exclusion!r}: must be finite and >= 0")
     if "stress_zz" not in profiles or "z" not in profiles.dims:
         raise ValueError("profiles: needs a variable 'stress_zz' over dim 'z'")
     z = profiles.z.values
@@ -104,12 +133,13 @@ def flow_bounds(profiles, kappa=KAPPA):
     if "t" in profiles["stress_zz"].dims:
         st = profiles["stress_zz"].transpose("t", "z").values
         de = dens.transpose("t", "z").values if dens is not None else [None] * st.shape[0]
-        rows = np.array([_bounds_1d(z, a, d, kappa) for a, d in zip(st, de)])
+        rows = np.array([_bounds_1d(z, a, d, kappa, base_exclusion, density_smoothing) for a, d in zip(st, de)])
         out = xr.Dataset({n: ("t", rows[:, k]) for k, n in enumerate(names)},
                          coords={"t": profiles.t.values})
     else:
         vals = _bounds_1d(z, profiles["stress_zz"].values,
-                          None if dens is None else dens.values, kappa)
+                          None if dens is None else dens.values, kappa, base_exclusion,
+                          density_smoothing)
         out = xr.Dataset({n: v for n, v in zip(names, vals)})
     out.attrs["kappa"] = kappa
     return out

@@ -107,10 +107,73 @@ def _run_render(args):
     print(f"wrote {args.out} (t = {t:g})")
 
 
+# --------------------------------------------------------------------------- profiles
+def _add_profiles(sub):
+    p = sub.add_parser(
+        "profiles",
+        help="coarse-grain a run into depth profiles (eqs. 3-5); steady state; Figs. 3, 5",
+        description=(
+            "Coarse-grain every snapshot of RUN_DIR (our DEM, or LAMMPS text dumps) into "
+            "phi, volume fractions, density and stress_zz over z (RUN_DIR/profiles.nc), test the "
+            "centres of mass for steady state, print b, s_f, s_d (eqs. 11-12) and write Figs. 3 "
+            "and 5 into RUN_DIR/figures."
+        ),
+    )
+    p.add_argument("run_dir", help="run directory")
+    p.add_argument("--width", type=float, default=0.5, help="Gaussian width, d_s (default 0.5)")
+    p.add_argument("--dz", type=float, default=0.1, help="grid spacing, d_s (default 0.1)")
+    p.add_argument("--kappa", type=float, default=0.01, help="eqs. 11-12 cut-off (default 0.01)")
+    p.add_argument("--recompute", action="store_true", help="ignore an existing profiles.nc")
+    p.add_argument("--out-dir", default=None, help="figure folder (default RUN_DIR/figures)")
+
+
+def _run_profiles(args):
+    from compare.steady import profiles_command
+
+    profiles_command(args.run_dir, width=args.width, dz=args.dz, kappa=args.kappa,
+                     recompute=args.recompute, out_dir=args.out_dir)
+
+
+# --------------------------------------------------------------------------- fit
+def _add_fit(sub):
+    p = sub.add_parser(
+        "fit",
+        help="fit P_s of eq. (7) to a run's steady profile, with 95%% intervals; Fig. 4",
+        description=(
+            "Average RUN_DIR's profiles over its steady window (from the centre-of-mass test), "
+            "fit eq. (7) for zhat_f and zhat_d, print P_s with its 95%% interval, write "
+            "RUN_DIR/fit.json and Fig. 4. Exits with status 3 if the run is not steady."
+        ),
+    )
+    p.add_argument("run_dir", help="run directory")
+    p.add_argument("--window", type=float, nargs=2, metavar=("T0", "T1"), default=None,
+                   help="averaging window (default: steady state to the end)")
+    p.add_argument("--n-blocks", type=int, default=5, help="time blocks for the interval (default 5)")
+    p.add_argument("--kappa", type=float, default=0.01, help="eqs. 11-12 cut-off (default 0.01)")
+    p.add_argument("--width", type=float, default=0.5, help="Gaussian width, d_s (default 0.5)")
+    p.add_argument("--dz", type=float, default=0.1, help="grid spacing, d_s (default 0.1)")
+    p.add_argument("--force", action="store_true", help="fit the last quarter even if not steady")
+    p.add_argument("--out-dir", default=None, help="figure folder (default RUN_DIR/figures)")
+
+
+def _run_fit(args):
+    from compare.fit import fit_command
+    from compare.steady import NotSteadyError
+
+    try:
+        fit_command(args.run_dir, window=args.window, n_blocks=args.n_blocks, kappa=args.kappa,
+                    width=args.width, dz=args.dz, force=args.force, out_dir=args.out_dir)
+    except NotSteadyError as err:
+        print(f"segcal fit: {args.run_dir}: NOT STEADY, not fitted: {err}", file=sys.stderr)
+        raise SystemExit(3) from None
+
+
 # --------------------------------------------------------------------------- main
 _COMMANDS = {
     "solve": (_add_solve, _run_solve),
     "render": (_add_render, _run_render),
+    "profiles": (_add_profiles, _run_profiles),
+    "fit": (_add_fit, _run_fit),
 }
 
 

@@ -33,7 +33,8 @@ from scipy.integrate import trapezoid
 
 from continuum import steady_profile
 
-__all__ = ["PecletFit", "SaturationFit", "fit_peclet", "fit_saturation", "saturation_curve"]
+__all__ = ["PecletFit", "SaturationFit", "fit_peclet", "fit_profiles", "fit_saturation",
+           "saturation_curve"]
 
 _P_MAX_FIT = 1.0e3
 _TAPER = 6.0  # Bartlett window length in correlation lengths
@@ -394,3 +395,137 @@ def fit_saturation(size_ratios, peclets, *, ci95=None, stderr=None, confidence=0
         ci95_k=(float(popt[1] - q * se[1]), float(popt[1] + q * se[1])),
         covariance=pcov, residuals=res, reduced_chi2=chi2,
     )
+
+
+# --------------------------------------------------------------------------- a whole run
+def fit_profiles(profiles, *, window=None, n_blocks=5, kappa=0.01, require_steady=True,
+                 steady_kwargs=None):
+    """P_s of a run from its (t, z) profiles, for both scalings zhat_f and zhat_d (Fig. 6).
+
+    Steps: the centre-of-mass steady-state test (:func:`compare.steady_state`) gives the
+    averaging window (unless ``window`` is given); the profiles are averaged over it
+    (``phi`` from the mean volumes) and over ``n_blocks`` consecutive blocks of it; b, s_f
+    and s_d come from the averaged stress and density (eqs. 11-12); each scaling (eq. 9)
+    is fitted with :func:`fit_peclet`, with the block interval when there are >= 4 blocks.
+
+    Parameters
+    ----------
+    profiles : xarray.Dataset
+        Dims (t, z) from :func:`dem.profiles`.
+    window : (float, float), optional
+        Averaging window [t]; default: from the steady-state test to the end.
+    n_blocks : int
+        Time blocks for the interval (>= 4 for the block method; 1 for HAC only).
+    kappa : float
+        Eqs. (11)-(12).
+    require_steady : bool
+        Without ``window``: raise :class:`compare.NotSteadyError` if the run is not steady
+        (default), else average over the last quarter and say so in ``result["steady"]``.
+    steady_kwargs : dict, optional
+        Passed to :func:`compare.steady_state`.
+
+    Returns
+    -------
+    dict
+        ``steady`` (SteadyState or None), ``window``, ``average`` (Dataset over z),
+        ``bounds`` (Dataset: b, s_f, s_d, ...), ``f`` and ``d`` (:class:`PecletFit` for
+        zhat_f and zhat_d; ``d`` is None when s_d is undefined), ``size_ratio``.
+    """
+    from compare.bounds import flow_bounds, scale
+    from compare.steady import steady_state
+    from dem.profiles import block_average, time_average
+
+    st = None
+    if window is None:
+        st = steady_state(profiles.t.values, profiles, **(steady_kwargs or {}))
+        if st.steady:
+            window = st.window
+        elif require_steady:
+            st.require()
+        else:
+            t = profiles.t.values
+            window = (float(t[0] + 0.75 * (t[-1] - t[0])), float(t[-1]))
+    t0, t1 = (float(v) for v in window)
+    if not t1 > t0:
+        raise ValueError(f"window = {window!r}: must be (t_start, t_end) with t_start < t_end")
+    avg = time_average(profiles, t0, t1)
+    bounds = flow_bounds(avg, kappa=kappa)
+    n_times = int(profiles.sel(t=slice(t0, t1)).sizes["t"])
+    blocks = block_average(profiles, n_blocks, t0, t1) if 4 <= n_blocks <= n_times else None
+    out = {"steady": st, "window": (t0, t1), "average": avg, "bounds": bounds,
+           "size_ratio": profiles.attrs.get("size_ratio")}
+    for key, top in (("f", float(bounds.s_f)), ("d", float(bounds.s_d))):
+        if not np.isfinite(top) or top <= float(bounds.b):
+            out[key] = None
+            continue
+        sc = scale(avg, float(bounds.b), top)
+        zhat = sc.z.values
+        if blocks is not None:
+            phi = scale(blocks, float(bounds.b), top).phi.transpose("block", "z").values
+        else:
+            phi = sc.phi.values
+        out[key] = fit_peclet(zhat, phi, correlation_length=sc.attrs.get("correlation_length"),
+                              scaling=key)
+    return out
+
+
+# --------------------------------------------------------------------------- segcal fit
+def _ci_text(fit):
+    lo, hi = fit.ci95
+    how = (f"spread of {fit.block_peclets.size} time blocks" if fit.method == "blocks"
+           else f"correlated-residual model, n_eff = {fit.n_eff:.1f}")
+    return (f"P_s = {fit.peclet:.3f}, 95% [{lo:.3f}, {hi:.3f}] ({how}); phi0 = {fit.phi0:.3f}; "
+            f"naive iid interval [{fit.ci95_iid[0]:.3f}, {fit.ci95_iid[1]:.3f}]")
+
+
+def fit_command(run_dir, *, window=None, n_blocks=5, kappa=0.01, width=0.5, dz=0.1,
+                force=False, out_dir=None, echo=print):
+    """``segcal fit RUN_DIR``: P_s for zhat_f and zhat_d, ``fit.json`` and Fig. 4.
+
+    Raises :class:`compare.NotSteadyError` when the run is not steady (unless ``force`` or
+    a ``window`` is given). Returns the :func:`fit_profiles` result.
+    """
+    import json
+    import os
+
+    import matplotlib.pyplot as plt
+
+    from compare.figures import fig4_profiles
+    from dem.profiles import profiles as dem_profiles
+
+    ds = dem_profiles(run_dir, width=width, dz=dz)
+    res = fit_profiles(ds, window=window, n_blocks=n_blocks, kappa=kappa,
+                       require_steady=not force)
+    st = res["steady"]
+    if st is not None:
+        echo(st.reason if st.steady else "NOT STEADY (fitted anyway, --force): " + st.reason)
+    t0, t1 = res["window"]
+    bd = res["bounds"]
+    echo(f"averaged over t = {t0:g} .. {t1:g}; b = {float(bd.b):.3f}, s_f = {float(bd.s_f):.3f}, "
+         f"s_d = {float(bd.s_d):.3f} d_s")
+    record = {"run_dir": os.fspath(run_dir), "window": [t0, t1], "kappa": kappa,
+              "size_ratio": res["size_ratio"], "steady": bool(st.steady) if st else None,
+              "t_steady": (st.t_steady if st and st.steady else None),
+              "b": float(bd.b), "s_f": float(bd.s_f), "s_d": float(bd.s_d)}
+    for key, name in (("f", "zhat_f (full depth)"), ("d", "zhat_d (dense layer)")):
+        fit = res[key]
+        if fit is None:
+            echo(f"{name}: no fit (s_d undefined)")
+            continue
+        echo(f"{name}: {_ci_text(fit)}")
+        record[key] = {"peclet": fit.peclet, "ci95": list(fit.ci95), "stderr": fit.stderr,
+                       "ci95_iid": list(fit.ci95_iid), "phi0": fit.phi0, "method": fit.method,
+                       "n_eff": fit.n_eff,
+                       "block_peclets": None if fit.block_peclets is None else fit.block_peclets.tolist()}
+    fdir = out_dir if out_dir is not None else os.path.join(os.fspath(run_dir), "figures")
+    os.makedirs(fdir, exist_ok=True)
+    with open(os.path.join(os.fspath(run_dir), "fit.json"), "w") as f:
+        json.dump(record, f, indent=1)
+    if res["f"] is not None:
+        ratio = float(res["size_ratio"] or 1.0)
+        fit = res["f"]
+        fig = fig4_profiles.plot({ratio: {"zhat": fit.zhat, "phi": np.clip(fit.phi, 0, 1), "fit": fit}},
+                                 out_dir=fdir, ncols=1)
+        plt.close(fig)
+        echo(f"wrote {os.path.join(fdir, 'fig4_profiles.png')} and {os.path.join(os.fspath(run_dir), 'fit.json')}")
+    return res

@@ -206,3 +206,66 @@ def steady_window(profiles, **kwargs):
     Returns the :class:`SteadyState`; its ``window`` is the default averaging window.
     """
     return steady_state(profiles.t.values, profiles, **kwargs).require()
+
+
+# --------------------------------------------------------------------------- segcal profiles
+def _figures_dir(run_dir, out_dir):
+    import os
+
+    return out_dir if out_dir is not None else os.path.join(os.fspath(run_dir), "figures")
+
+
+def profiles_command(run_dir, *, width=0.5, dz=0.1, kappa=0.01, recompute=False,
+                     out_dir=None, echo=print):
+    """``segcal profiles RUN_DIR``: coarse-grain, test for steady state, write Figs. 3 and 5.
+
+    Returns (profiles Dataset, SteadyState, bounds Dataset of the averaging window).
+    """
+    from compare.bounds import flow_bounds
+    from compare.figures import fig3_com, fig5_volume_fractions
+    from dem.profiles import PROFILES_FILE, time_average
+    import os
+
+    from dem.profiles import profiles as dem_profiles
+
+    ds = dem_profiles(run_dir, width=width, dz=dz, recompute=recompute)
+    t = ds.t.values
+    echo(f"{run_dir}: {ds.sizes['t']} snapshots, t = {t[0]:g} .. {t[-1]:g}, "
+         f"{ds.sizes['z']} heights, width {width:g} d_s, stress from {ds.attrs.get('stress_source')}"
+         f" -> {os.path.join(os.fspath(run_dir), PROFILES_FILE)}")
+    try:
+        st = steady_state(t, ds)
+        why = st.reason
+    except ValueError as err:  # too short a series to judge
+        st, why = None, f"cannot judge steady state: {err}"
+    if st is not None and st.steady:
+        window = st.window
+        echo(st.reason)
+    else:
+        window = (float(t[0] + 0.75 * (t[-1] - t[0])), float(t[-1]))
+        echo(("NOT STEADY: " + why) if st is not None else why)
+        echo(f"(averages below are over the last quarter, t = {window[0]:g} .. {window[1]:g})")
+    avg = time_average(ds, *window)
+    bounds = flow_bounds(avg, kappa=kappa)
+    b, s_f, s_d = float(bounds.b), float(bounds.s_f), float(bounds.s_d)
+    echo(f"base b = {b:.3f}, free surface s_f = {s_f:.3f}, dense surface s_d = {s_d:.3f} d_s "
+         f"(eqs. 11-12, kappa = {kappa:g})")
+    h = s_f - b
+    for key in ("small", "large", "all"):
+        com = float(avg[f"com_{key}"])
+        echo(f"centre of mass ({key}): {com:.3f} d_s, scaled (z - b) / (s_f - b) = {(com - b) / h:.3f}")
+    ratio = float(ds.attrs.get("size_ratio", 1.0) or 1.0)
+    fdir = _figures_dir(run_dir, out_dir)
+    com = {ratio: {"t": t, **{k: (ds[f"com_{k}"].values - b) / h for k in ("small", "large", "all")}}}
+    import matplotlib.pyplot as plt
+
+    fig = fig3_com.plot(com, steady_time=st.t_steady if st is not None and st.steady else None,
+                        average=window, out_dir=fdir)
+    plt.close(fig)
+    show = avg.sel(z=slice(b - 3.0, s_f + 4.0))
+    fig = fig5_volume_fractions.plot(show.z.values, show.volume_small.values,
+                                     show.volume_large.values, show.volume.values, s_d if np.isfinite(s_d) else s_f,
+                                     base=b, surface=s_f, ratio=ratio, out_dir=fdir)
+    plt.close(fig)
+    echo(f"wrote {os.path.join(fdir, 'fig3_com.png')}, {os.path.join(fdir, 'fig5_volume_fractions.png')}")
+    return ds, st, bounds

@@ -17,12 +17,24 @@ def linear_profile(b=1.3, s=16.7, rho_top=13.2, z=None):
 
 
 def test_linear_stress_gives_known_base_and_surface():
-    out = flow_bounds(linear_profile())
+    out = flow_bounds(linear_profile(), density_smoothing=0.0)
     assert float(out.b) == pytest.approx(1.3, abs=1e-9)
     assert float(out.s_f) == pytest.approx(16.7, abs=1e-9)
     assert float(out.z1) == pytest.approx(1.3 + 0.01 * 15.4, abs=1e-9)
     # eq. (12): density down to 98% of its maximum
     assert float(out.s_d) == pytest.approx(13.2 + np.sqrt(-np.log(0.98)), abs=0.01)  # grid 0.1
+
+
+def test_dense_surface_ignores_base_peak_and_layering():
+    ds = linear_profile()
+    z = ds.z.values
+    layered = ds.density.values * (1 + 0.04 * np.sin(2 * np.pi * z / 2.0))  # layers 2 d_s apart
+    layered += np.where((z > 1.3) & (z < 2.5), 0.3, 0.0)  # small particles packed into the base
+    ds["density"] = ("z", layered)
+    out = flow_bounds(ds)
+    assert 12.0 < float(out.s_d) < 13.6
+    literal = flow_bounds(ds, base_exclusion=0.0, density_smoothing=0.0)
+    assert float(literal.s_d) < 3.0  # what eq. (12) read literally does here
 
 
 def test_kappa_is_a_parameter_and_time_series_work():
