@@ -59,23 +59,30 @@ def steady_profile(z, phi0, peclet):
 
 
 def steady_profile_mean(phi0, peclet, z_low=0.0, z_high=1.0):
-    """Exact mean of eq. (7) over [z_low, z_high] (the integral of a logistic).
+    """Mean of eq. (7) over [z_low, z_high]; over [0, 1] it equals phi0 (eq. 10).
 
-    With ``c = log(A / B)``: the integral of ``expit(c + (phi0 - z) P)`` dz is
-    ``-softplus(c + (phi0 - z) P) / P``. Over [0, 1] it equals phi0 (eq. 10).
+    With ``c = log(A / B)``, the integral of ``expit(c + (phi0 - z) P)`` dz is
+    ``-softplus(c + (phi0 - z) P) / P``: exact, and used where the profile varies over the
+    interval (P (z_high - z_low) >= 1). Below that the difference of softplus values
+    cancels, and a 16-point Gauss-Legendre rule (exact to round-off for an integrand this
+    smooth) is used instead.
     """
     phi0 = check_fraction("phi0", phi0, open_interval=True)
     peclet = check_nonnegative("peclet", peclet)
+    phi0, peclet = np.broadcast_arrays(phi0, peclet)
     c = _log_ratio(phi0, peclet)
-    p = np.where(peclet < _SMALL_PECLET, 1.0, peclet)
+    width = z_high - z_low
+    steep = peclet * width >= 1.0
+    p = np.where(steep, peclet, 1.0)
 
     def softplus(x):
         return np.logaddexp(0.0, x)
 
-    exact = (softplus(c + (phi0 - z_low) * p) - softplus(c + (phi0 - z_high) * p)) / p
-    exact = exact / (z_high - z_low)
-    flat = expit(c + (phi0 - 0.5 * (z_low + z_high)) * peclet)
-    return np.where(peclet < _SMALL_PECLET, flat, exact)
+    exact = (softplus(c + (phi0 - z_low) * p) - softplus(c + (phi0 - z_high) * p)) / (p * width)
+    nodes, weights = np.polynomial.legendre.leggauss(16)
+    z = z_low + 0.5 * width * (nodes + 1.0)
+    gauss = 0.5 * np.tensordot(expit(c[..., None] + (phi0[..., None] - z) * peclet[..., None]), weights, axes=1)
+    return np.where(steep, exact, gauss)
 
 
 def shock_solution(z, t, phi0, S_r):

@@ -195,6 +195,7 @@ class _Stepper:
         """One converged backward-Euler step; returns (new phi, sweeps, ok)."""
         self.phi.updateOld()
         current = np.array(self.phi.value)
+        old = current.copy()
         if self.S_r == 0 and self.D_r == 0:
             return current, 0, True
         for sweep in range(1, self.max_sweeps + 1):
@@ -208,8 +209,32 @@ class _Stepper:
                 return current, sweep, False
             if self.S_r == 0 or change <= self.sweep_tol:  # pure diffusion is linear: one solve
                 ok = new.min() >= -_BOUND_SLACK and new.max() <= 1 + _BOUND_SLACK
+                new, conserved = self._restore_mass(new, old)
+                if not conserved:
+                    return new, sweep, False
+                self.phi.setValue(new)
                 return new, sweep, bool(ok)
         return current, self.max_sweeps, False
+
+    @staticmethod
+    def _restore_mass(new, old):
+        """Remove the round-off mass defect of the linear solve.
+
+        The fluxes telescope, so the scheme conserves sum(phi) exactly; the LU solve does
+        so only to about eps * cond, which grows with dt D nz^2 (1e-11 seen at 1e8). The
+        defect is spread in proportion to phi (1 - phi), which keeps pure cells pure. A
+        defect beyond round-off (> 1e-9 per cell) is not hidden: the step is refused.
+        """
+        defect = old.sum() - new.sum()
+        if defect == 0.0:
+            return new, True
+        if abs(defect) > 1e-9 * new.size:
+            return new, False
+        weight = np.clip(new * (1.0 - new), 0.0, None)
+        total = weight.sum()
+        if total == 0.0:
+            return new, True
+        return new + defect * weight / total, True
 
     def reject(self, old):
         self.phi.setValue(old)
