@@ -22,3 +22,6 @@ __all__ = [
 from continuum.solve import SCHEMES, SolverStats, cell_centres, solve  # noqa: E402
 
 __all__ += ["SCHEMES", "SolverStats", "cell_centres", "solve"]
+from continuum.chute import small_particle_flux, solve_chute  # noqa: E402
+
+__all__ += ["small_particle_flux", "solve_chute"]

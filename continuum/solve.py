@@ -77,17 +77,16 @@ def cell_centres(nz: int) -> np.ndarray:
     return (np.arange(nz) + 0.5) / nz
 
 
-def initial_profile(phi_initial, nz: int) -> np.ndarray:
-    """phi_initial (a number, an array on the cell centres, or a callable of z) on the grid."""
+def initial_profile(phi_initial, nz: int, name: str = "phi_initial") -> np.ndarray:
+    """A profile given as a number, an array on the cell centres or a callable of z."""
     z = cell_centres(nz)
     if callable(phi_initial):
         values = np.asarray(phi_initial(z), dtype=float)
         if values.ndim == 0:
             values = np.full(nz, float(values))
-        name = "phi_initial(z)"
+        name = f"{name}(z)"
     else:
         values = np.asarray(phi_initial, dtype=float)
-        name = "phi_initial"
         if values.ndim == 0:
             values = np.full(nz, float(values))
     if values.shape != (nz,):
@@ -153,8 +152,9 @@ class _Stepper:
 
         self.down, self.up, self.explicit = face(), face(), face()
         # capacity: the coefficient of d(phi)/dt, 1 in time; u(z) when marching down a chute
-        capacity = 1.0 if capacity is None else CellVariable(mesh=self.mesh, value=capacity)
-        eq = TransientTerm(coeff=capacity, var=self.phi)
+        self.capacity = np.ones(nz) if capacity is None else np.asarray(capacity, dtype=float)
+        coeff = 1.0 if capacity is None else CellVariable(mesh=self.mesh, value=self.capacity)
+        eq = TransientTerm(coeff=coeff, var=self.phi)
         if S_r > 0:
             if scheme == "upwind":
                 eq = eq + UpwindConvectionTerm(coeff=self.down, var=self.phi)
@@ -209,7 +209,7 @@ class _Stepper:
                 return current, sweep, False
             if self.S_r == 0 or change <= self.sweep_tol:  # pure diffusion is linear: one solve
                 ok = new.min() >= -_BOUND_SLACK and new.max() <= 1 + _BOUND_SLACK
-                new, conserved = self._restore_mass(new, old)
+                new, conserved = self._restore_mass(new, old, self.capacity)
                 if not conserved:
                     return new, sweep, False
                 self.phi.setValue(new)
@@ -217,21 +217,22 @@ class _Stepper:
         return current, self.max_sweeps, False
 
     @staticmethod
-    def _restore_mass(new, old):
+    def _restore_mass(new, old, capacity):
         """Remove the round-off mass defect of the linear solve.
 
-        The fluxes telescope, so the scheme conserves sum(phi) exactly; the LU solve does
+        The fluxes telescope, so the scheme conserves sum(capacity phi) exactly (the mass,
+        or down a chute the small-particle flux); the LU solve does
         so only to about eps * cond, which grows with dt D nz^2 (1e-11 seen at 1e8). The
         defect is spread in proportion to phi (1 - phi), which keeps pure cells pure. A
         defect beyond round-off (> 1e-9 per cell) is not hidden: the step is refused.
         """
-        defect = old.sum() - new.sum()
+        defect = capacity @ old - capacity @ new
         if defect == 0.0:
             return new, True
         if abs(defect) > 1e-9 * new.size:
             return new, False
         weight = np.clip(new * (1.0 - new), 0.0, None)
-        total = weight.sum()
+        total = capacity @ weight
         if total == 0.0:
             return new, True
         return new + defect * weight / total, True
@@ -254,7 +255,8 @@ def march(stepper, phi0, times, *, dt, time_tol, progress, desc):
     out[0] = phi0
     dz = 1.0 / nz
     stiff_rate = stepper.S_r / dz + stepper.D_r / dz**2
-    trial = dt if dt is not None else (0.05 / stiff_rate if stiff_rate > 0 else np.inf)
+    first = 0.05 * stepper.capacity.min() / stiff_rate if stiff_rate > 0 else np.inf
+    trial = dt if dt is not None else first
     previous_change = None  # (increment, step) of the last accepted step
     phi = phi0
     t = times[0]
