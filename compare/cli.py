@@ -24,7 +24,8 @@ def _add_solve(sub):
     p.add_argument("--S-r", dest="S_r", type=float, default=7.35, help="segregation rate S_r (default 7.35)")
     p.add_argument("--D-r", dest="D_r", type=float, default=1.0, help="diffusion D_r (default 1)")
     p.add_argument("--phi0", type=float, default=0.5, help="uniform initial concentration (default 0.5)")
-    p.add_argument("--t-end", type=float, default=None, help="end time (default 2 / S_r, or 0.5 / D_r if S_r = 0)")
+    p.add_argument("--t-end", type=float, default=None,
+                   help="end time (default: 10 decay times of the slowest mode, steady to ~1e-4)")
     p.add_argument("--n-times", type=int, default=9, help="number of output times (default 9)")
     p.add_argument("--nz", type=int, default=200, help="number of cells (default 200)")
     p.add_argument("--scheme", default="auto", help="convection scheme (default auto)")
@@ -37,7 +38,9 @@ def _run_solve(args):
     from continuum import solve, steady_profile
 
     if args.t_end is None:
-        args.t_end = 2.0 / args.S_r if args.S_r > 0 else 0.5 / max(args.D_r, 1e-12)
+        # the slowest mode about eq. (7) decays at D (pi^2 + P^2 / 4); shocks meet at 1 / S_r
+        rate = args.D_r * np.pi**2 + args.S_r**2 / (4 * args.D_r) if args.D_r > 0 else args.S_r / 2
+        args.t_end = 10.0 / rate if rate > 0 else 1.0
     times = np.linspace(0.0, args.t_end, args.n_times)
     phi = solve(args.S_r, args.D_r, args.phi0, times, nz=args.nz, scheme=args.scheme)
     if args.out.endswith(".nc"):
