@@ -248,7 +248,7 @@ def rebuild(pos, radius, n_flow, n_total, params, nl_start, nl_j, hist, rev_star
                nl_start, nl_j)
     if carry:
         _carry_history(n_flow, scratch_start, scratch_j, scratch_hist, nl_start, nl_j, hist)
-    else:
+    elif hist.shape[0] >= total:
         for k in range(total):
             hist[k, 0] = 0.0
             hist[k, 1] = 0.0

@@ -49,7 +49,8 @@ class Engine:
 
     def __init__(self, positions, velocities, angular_velocities, diameters, n_flow, *, model, k_n,
                  gamma_n, k_t, gamma_t, mu, dt, box, gravity, wall_z, skin, max_overlap, lost_z,
-                 prime=True):
+                 prime=True, threads=None):
+        self.threads = threads
         self.model = model
         self.model_code = MODEL_CODES[model]
         self.n_flow = int(n_flow)
@@ -160,8 +161,29 @@ class Engine:
     def step_count(self) -> int:
         return int(self.istate[K.I_STEP])
 
+    def _threads(self):
+        """Threads for this system: as set, else 1 below 1500 flowing particles (launch cost wins)."""
+        import numba
+
+        if self.threads is not None:
+            return min(int(self.threads), numba.config.NUMBA_NUM_THREADS)
+        return 1 if self.n_flow < 1500 else numba.config.NUMBA_NUM_THREADS
+
     def step(self, n: int = 1) -> None:
-        """Advance ``n`` time steps; raise a named error on a fault."""
+        """Advance ``n`` time steps; raise a named error on a fault.
+
+        The result does not depend on the number of threads (every sum has a fixed order).
+        """
+        import numba
+
+        before = numba.get_num_threads()
+        numba.set_num_threads(self._threads())
+        try:
+            self._step(n)
+        finally:
+            numba.set_num_threads(before)
+
+    def _step(self, n):
         left = int(n)
         while left > 0:
             st, done = K.run_steps(left, self.model_code, self.pos, self.vel, self.omega, self.radius,

@@ -39,7 +39,7 @@ def set_threads(threads):
     return numba.get_num_threads()
 
 
-def _engine_for_scene(scene: Scene, parts: ParticleSet, prime=True) -> Engine:
+def _engine_for_scene(scene: Scene, parts: ParticleSet, prime=True, threads=None) -> Engine:
     c = scene.contact
     n = len(parts.diameters)
     return Engine(parts.positions, np.zeros((n, 3)), np.zeros((n, 3)), parts.diameters, parts.n_flow,
@@ -47,7 +47,8 @@ def _engine_for_scene(scene: Scene, parts: ParticleSet, prime=True) -> Engine:
                   dt=scene.dt, box=(scene.box.length, scene.box.width), gravity=scene.box.gravity,
                   wall_z=scene.base.wall_z if scene.base.wall else None, skin=scene.numerics.skin,
                   max_overlap=scene.numerics.max_overlap,
-                  lost_z=(scene.base.wall_z - 1.0) if scene.base.wall else -2.0, prime=prime)
+                  lost_z=(scene.base.wall_z - 1.0) if scene.base.wall else -2.0, prime=prime,
+                  threads=threads)
 
 
 class Simulation:
@@ -72,12 +73,13 @@ class Simulation:
     def __init__(self, scene: Scene, *, threads=None, _parts=None, _prime=True):
         if not isinstance(scene, Scene):
             raise ValueError(f"scene: must be a dem.Scene, got {type(scene).__name__}")
-        set_threads(threads)
+        if threads is not None:
+            set_threads(threads)
         self.scene = scene
         self.parts = build(scene) if _parts is None else _parts
         self.species = self.parts.species
         self.diameters = self.parts.diameters
-        self.engine = _engine_for_scene(scene, self.parts, prime=_prime)
+        self.engine = _engine_for_scene(scene, self.parts, prime=_prime, threads=threads)
 
     # state views
     @property
@@ -333,7 +335,8 @@ def simulate_particles(positions, velocities, diameters, *, contact, t_end, dt=N
     n_steps = int(round(t_end / dt))
     if every is None:
         every = max(1, n_steps // 100)
-    set_threads(threads)
+    if threads is not None:
+        set_threads(threads)
     # flowing first, fixed after
     order = np.concatenate([np.flatnonzero(~fx), np.flatnonzero(fx)])
     inv = np.argsort(order)
@@ -350,7 +353,7 @@ def simulate_particles(positions, velocities, diameters, *, contact, t_end, dt=N
     e = Engine((pos + offset)[order], vel[order], om[order], d[order], int((~fx).sum()), model=contact.model,
                k_n=contact.k_n, gamma_n=contact.gamma_n, k_t=contact.k_t, gamma_t=contact.gamma_t,
                mu=contact.mu, dt=dt, box=(L, W), gravity=tuple(float(g) for g in gravity), wall_z=wall_z,
-               skin=skin, max_overlap=max_overlap, lost_z=-1e300)
+               skin=skin, max_overlap=max_overlap, lost_z=-1e300, threads=threads)
     ts, ps, vs, ws = [], [], [], []
 
     def rec():
