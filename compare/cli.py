@@ -171,12 +171,84 @@ def _run_fit(args):
         raise SystemExit(3) from None
 
 
+# --------------------------------------------------------------------------- run
+def _add_run(sub):
+    p = sub.add_parser(
+        "run",
+        help="run the DEM of a scene into a run directory (resumes if it holds a checkpoint)",
+        description=(
+            "Run the Numba DEM of SCENE (a TOML file, or a preset: paper[:RATIO], "
+            "paper-as-run[:RATIO], tiny) into --out: scene.toml, snapshots/, checkpoint.h5, log.txt. "
+            "Running again on the same directory resumes (a later --t-end extends the run)."
+        ),
+    )
+    p.add_argument("scene", help="scene TOML file, or paper[:RATIO] | paper-as-run[:RATIO] | tiny")
+    p.add_argument("--out", required=True, help="run directory")
+    p.add_argument("--t-end", type=float, default=None, help="end time in sqrt(d_s/g) (default: the scene's)")
+    p.add_argument("--threads", type=int, default=None, help="Numba threads (default: all; 1 below 1500 particles)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def _scene_from_arg(text):
+    import os
+
+    import dem
+
+    if os.path.exists(text) or text.endswith(".toml"):
+        return dem.Scene.from_toml(text)
+    name, _, ratio = text.partition(":")
+    presets = {"paper": dem.Scene.paper, "paper-as-run": dem.Scene.paper_as_run, "tiny": dem.Scene.tiny}
+    if name not in presets:
+        raise ValueError(f"scene = {text!r}: not a file, nor one of {', '.join(presets)}")
+    try:
+        return presets[name](float(ratio)) if ratio else presets[name]()
+    except ValueError as err:
+        raise ValueError(f"scene = {text!r}: {err}") from None
+
+
+def _run_run(args):
+    import dem
+
+    scene = _scene_from_arg(args.scene)
+    sim = dem.simulate(scene, args.out, t_end=args.t_end, progress=not args.no_progress, threads=args.threads)
+    print(f"{args.out}: t = {sim.time:.6g} (step {sim.step_count}), {sim.n_flow} flowing particles")
+
+
+# --------------------------------------------------------------------------- export
+def _add_export(sub):
+    p = sub.add_parser(
+        "export",
+        help="write a DEM snapshot as VTK (.vtp) for ParaView",
+        description="Write the snapshot of RUN_DIR nearest to --t as VTK PolyData (.vtp).",
+    )
+    p.add_argument("run_dir", help="run directory written by `segcal run`")
+    p.add_argument("--t", type=float, default=None, help="time in sqrt(d_s/g) (default: the last snapshot)")
+    p.add_argument("--out", default=None, help="output file (default RUN_DIR/snap_T.vtp)")
+
+
+def _run_export(args):
+    import os
+
+    import dem
+    from dem.vtk_export import write_vtp
+
+    run = dem.open_run(args.run_dir)
+    if len(run) == 0:
+        raise ValueError(f"run_dir = {args.run_dir!r}: has no snapshots")
+    snap = run[-1] if args.t is None else run.at(args.t)
+    out = args.out or os.path.join(args.run_dir, f"snap_t{snap.t:.6g}.vtp")
+    write_vtp(out, snap)
+    print(f"wrote {out} (t = {snap.t:.6g}, {snap.n} particles)")
+
+
 # --------------------------------------------------------------------------- main
 _COMMANDS = {
     "solve": (_add_solve, _run_solve),
     "render": (_add_render, _run_render),
     "profiles": (_add_profiles, _run_profiles),
     "fit": (_add_fit, _run_fit),
+    "run": (_add_run, _run_run),
+    "export": (_add_export, _run_export),
 }
 
 

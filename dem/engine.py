@@ -204,14 +204,14 @@ class Engine:
             return
         info = self.info
         t = self.step_count * self.dt
+        kn = self.params[K.P_KN]
+        gn = self.params[K.P_GN]
+        m_min = float(np.min(self.diameters[: self.n_flow] ** 3)) if self.n_flow else 1.0
+        m_red = 0.5 * m_min
+        w2 = kn / m_red - (gn / (2 * m_red)) ** 2
+        tc = math.pi / math.sqrt(w2) if w2 > 0 else float("inf")
         if st == K.OVERLAP:
             i, j = int(info[1]), int(info[2])
-            kn = self.params[K.P_KN]
-            gn = self.params[K.P_GN]
-            m_min = float(np.min(self.diameters[: self.n_flow] ** 3))
-            m_red = 0.5 * m_min
-            w2 = kn / m_red - (gn / (2 * m_red)) ** 2
-            tc = math.pi / math.sqrt(w2) if w2 > 0 else float("inf")
             partner = "the wall" if j < 0 else f"particle {j}"
             raise TimeStepTooLarge(
                 f"at t = {t:.6g} (step {self.step_count}) particle {i} overlaps {partner} by "
@@ -220,10 +220,13 @@ class Engine:
                 f"too large for k_n = {kn:.5g} (shortest contact t_c = {tc:.4g}); a safe dt is "
                 f"t_c / 50 = {tc / 50:.4g} (time.dt_over_tc <= 0.02)")
         if st == K.TOO_FAST:
+            worst = float(np.max(self.ovr)) if self.n_flow else 0.0
             raise TimeStepTooLarge(
                 f"at t = {t:.6g} particle {int(info[1])} would move {info[0]:.4g} d_s in one step, more "
-                f"than half the skin ({0.5 * self.params[K.P_SKIN]:g}): lower dt (time.dt_over_tc) or "
-                "raise numerics.skin")
+                f"than half the skin ({0.5 * self.params[K.P_SKIN]:g}; largest overlap now {worst:.3g} of "
+                f"the smaller diameter): dt = {self.dt:.4g} is too large for k_n = {kn:.5g} or the flow "
+                f"too fast; a safe dt is t_c / 50 = {tc / 50:.4g} (time.dt_over_tc <= 0.02), or raise "
+                "numerics.skin")
         if st == K.NONFINITE:
             raise NonFiniteState(
                 f"at t = {t:.6g} particle {int(info[1])} has a non-finite position, velocity or force: "

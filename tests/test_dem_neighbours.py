@@ -1,0 +1,71 @@
+"""The cell + Verlet list finds exactly the pairs an all-pairs search finds, across periodic images."""
+
+import numpy as np
+
+import dem
+
+
+def _all_pairs(pos, radius, n_flow, L, W, extra):
+    n = len(pos)
+    out = set()
+    for i in range(n_flow):
+        for j in range(i + 1, n):
+            d = pos[i] - pos[j]
+            d[0] -= L * np.round(d[0] / L)
+            d[1] -= W * np.round(d[1] / W)
+            if d @ d < (radius[i] + radius[j] + extra) ** 2:
+                out.add((i, j))
+    return out
+
+
+def test_verlet_list_equals_all_pairs_across_periodic_images():
+    rng = np.random.default_rng(7)
+    L, W = 6.0, 4.5
+    pos, d = [], []
+    while len(pos) < 120:  # random, some overlapping (by at most 0.2 of the smaller diameter)
+        p = np.array([rng.uniform(-L, 2 * L), rng.uniform(-W, 2 * W), rng.uniform(0, 8)])
+        di = 1.0 if rng.random() < 0.5 else 1.9
+        ok = True
+        for q, dq in zip(pos, d):
+            x = p - q
+            x[0] -= L * np.round(x[0] / L)
+            x[1] -= W * np.round(x[1] / W)
+            if np.sqrt(x @ x) < 0.5 * (di + dq) - 0.2 * min(di, dq):
+                ok = False
+                break
+        if ok:
+            pos.append(p)
+            d.append(di)
+    pos, d = np.array(pos), np.array(d)
+    n = len(d)
+    fixed = rng.random(n) < 0.15
+    c = dem.Contact(model="friction", r_c=0.6, t_c=0.05)
+    skin = 0.3
+    _, e = dem.simulate_particles(pos, np.zeros((n, 3)), d, contact=c, t_end=0.0, fixed=fixed,
+                                  box=(L, W), skin=skin, max_overlap=0.5, return_engine=True)
+    i, j = e.neighbour_pairs()
+    found = set(zip(i.tolist(), j.tolist()))
+    assert len(found) == len(i)  # no duplicates
+    expect = _all_pairs(e.pos, e.radius, e.n_flow, L, W, skin)
+    assert found == expect
+    # pairs across the periodic boundary are among them
+    dx = e.pos[i, 0] - e.pos[j, 0]
+    assert np.any(np.abs(dx) > L / 2)
+    # and the touching pairs reported as contacts are exactly the overlapping ones
+    ci, cj, cf, cb = e.contacts()
+    touching = _all_pairs(e.pos, e.radius, e.n_flow, L, W, 0.0)
+    assert set(zip(ci.tolist(), cj.tolist())) == touching
+    assert np.all(np.linalg.norm(cb, axis=1) < e.radius[ci] + e.radius[cj])
+
+
+def test_contacts_stay_exact_while_flowing_with_list_rebuilds():
+    scene = dem.Scene.tiny(n_small=150, t_end=1.0)
+    sim = dem.Simulation(scene)
+    e = sim.engine
+    L, W = scene.box.length, scene.box.width
+    for _ in range(3):
+        sim.step(300)
+        ci, cj, cf, cb = e.contacts()
+        pairs = {(a, b) for a, b in zip(ci.tolist(), cj.tolist()) if b >= 0}
+        assert pairs == _all_pairs(e.pos, e.radius, e.n_flow, L, W, 0.0)
+    assert e.istate[2] >= 2  # the list was rebuilt along the way
