@@ -241,6 +241,92 @@ def _run_export(args):
     print(f"wrote {out} (t = {snap.t:.6g}, {snap.n} particles)")
 
 
+# --------------------------------------------------------------------------- reproduce
+def _add_reproduce(sub):
+    p = sub.add_parser(
+        "reproduce",
+        help="the paper's Figs. 2-6 and P_s table: ten size ratios, DEM to eq. (13)",
+        description=(
+            "Run the size ratios 1.1 ... 2.0 of a preset through the DEM (Dask), coarse-grain, "
+            "find the steady time, fit P_s of eq. (7) for zhat_f and zhat_d and eq. (13), and "
+            "write fig2_snapshots ... fig6_peclet (PNG, PDF), results.csv and results.json into "
+            "--out. Finished runs are reused, unfinished ones resumed. Exit status 3 if a run "
+            "did not get steady (flagged, not fitted), 4 if a run failed. See docs/reproduce.md."
+        ),
+    )
+    p.add_argument("--preset", default="quick", choices=("quick", "paper", "paper-as-run"),
+                   help="quick (default, ~15 min on 2 cores; provisional), paper, paper-as-run")
+    p.add_argument("--out", default="reproduce", help="output directory (default ./reproduce)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="existing Dask scheduler (default: a LocalCluster on this machine)")
+    p.add_argument("--workers", type=int, default=None, help="LocalCluster workers (default: cores)")
+    p.add_argument("--threads-per-run", type=int, default=None,
+                   help="Numba threads per run (default cores / workers)")
+    p.add_argument("--fit-unsteady", action="store_true",
+                   help="fit runs that are not steady over their last quarter (still flagged)")
+    p.add_argument("--no-render", action="store_true", help="skip Fig. 2 (pyvista snapshots)")
+
+
+def _exit_status(rep):
+    if any(r["status"] in ("run failed", "analysis failed") for r in rep.rows):
+        return 4
+    if any(not r["steady"] for r in rep.rows):
+        return 3
+    return 0
+
+
+def _run_reproduce(args):
+    from compare.reproduce import reproduce
+
+    rep = reproduce(args.preset, args.out, scheduler=args.scheduler, workers=args.workers,
+                    threads_per_run=args.threads_per_run, fit_unsteady=args.fit_unsteady,
+                    render=not args.no_render)
+    code = _exit_status(rep)
+    if code:
+        raise SystemExit(code)
+
+
+# --------------------------------------------------------------------------- sweep
+def _add_sweep(sub):
+    p = sub.add_parser(
+        "sweep",
+        help="any Scene field over a list or grid (SWEEP.toml); a table of P_s",
+        description=(
+            "Run the scenes of SWEEP.toml ([sweep] field = [values], mode grid or zip, a base "
+            "preset, [scene] fixed changes) on Dask and write results.csv (the swept fields, "
+            "then the columns of segcal reproduce) and results.json into --out. Exit status as "
+            "segcal reproduce. See docs/reproduce.md."
+        ),
+    )
+    p.add_argument("spec", metavar="SWEEP.toml", help="the sweep file")
+    p.add_argument("--out", default=None, help="output directory (default: the file's out, else sweep-STEM)")
+    p.add_argument("--preset", default=None, choices=("quick", "paper", "paper-as-run"),
+                   help="base preset (default: the file's, else quick)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS", help="existing Dask scheduler")
+    p.add_argument("--workers", type=int, default=None, help="LocalCluster workers (default: cores)")
+    p.add_argument("--threads-per-run", type=int, default=None, help="Numba threads per run")
+    p.add_argument("--fit-unsteady", action="store_true", help="fit runs that are not steady (flagged)")
+    p.add_argument("--dry-run", action="store_true", help="list the runs and exit")
+
+
+def _run_sweep(args):
+    from compare.reproduce import sweep
+    from compare.sweep_spec import load_spec
+
+    spec = load_spec(args.spec, preset=args.preset)
+    if args.dry_run:
+        for name, point in zip(spec.names, spec.points):
+            print(name, " ".join(f"{k}={v!r}" for k, v in point.items()))
+        print(f"{len(spec.points)} runs ({spec.mode}), base preset {spec.preset.name!r}, "
+              f"out {args.out or spec.out}")
+        return
+    rep = sweep(spec, args.out, scheduler=args.scheduler, workers=args.workers,
+                threads_per_run=args.threads_per_run, fit_unsteady=args.fit_unsteady)
+    code = _exit_status(rep)
+    if code:
+        raise SystemExit(code)
+
+
 # --------------------------------------------------------------------------- main
 _COMMANDS = {
     "solve": (_add_solve, _run_solve),
@@ -249,6 +335,8 @@ _COMMANDS = {
     "fit": (_add_fit, _run_fit),
     "run": (_add_run, _run_run),
     "export": (_add_export, _run_export),
+    "reproduce": (_add_reproduce, _run_reproduce),
+    "sweep": (_add_sweep, _run_sweep),
 }
 
 

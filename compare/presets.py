@@ -1,0 +1,196 @@
+"""The presets of ``segcal reproduce``: which scenes are run and how they are analysed.
+
+A :class:`Preset` fixes, for the ten size ratios d_l / d_s = 1.1 ... 2.0 of the paper, the
+DEM scene (box, particle count, contact stiffness, start, run length, output cadence) and the
+analysis (coarse-graining width, steady-state test, averaging window, interval blocks, which
+ratios each figure shows).
+
+- ``quick`` (the default, the README's main job): a small, short, soft version of the paper's
+  chute that runs the whole figure set on a 2-core machine in about 15 minutes.
+- ``paper``: the paper's chute with the contact law of its Table 1 caption (r_c 0.6,
+  t_c 0.005, mu 0.5), see DESIGN.md.
+- ``paper-as-run``: the paper's chute with the contact law its authors' driver ran
+  (k_n = 29 N/m, gamma = 1.17e-3 kg/s, mu 0.8), see DESIGN.md.
+
+PROVISIONAL: the run lengths of ``paper`` and ``paper-as-run`` and every value of ``quick``
+are placeholders chosen from a cost measurement only (docs/reproduce.md); issue 7's trade
+study measures P_s against cost and sets them. ``Preset.provisional`` says so, and
+``segcal reproduce`` prints it and writes it into results.json.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+__all__ = ["Preset", "PRESETS", "RATIOS", "get_preset", "preset_names"]
+
+#: The paper's size ratios d_l / d_s.
+RATIOS = (1.1, 1.2, 1.3, 1.4, 1.5, 1.6, 1.7, 1.8, 1.9, 2.0)
+
+
+@dataclass(frozen=True)
+class Preset:
+    """One way of running and analysing the ten size ratios.
+
+    Attributes
+    ----------
+    name : str
+        ``quick``, ``paper``, ``paper-as-run`` (or any name for a custom preset).
+    base : dem.Scene
+        The scene of every run but for ``particles.size_ratio`` (see :meth:`scene`).
+    ratios : tuple of float
+        The size ratios d_l / d_s run (each its own scene).
+    summary : str
+        One line for reports.
+    provisional : bool
+        True while the values are placeholders awaiting issue 7's trade study.
+    width, dz : float
+        Coarse-graining: Gaussian standard deviation and grid spacing [d_s] (eq. 5).
+    kappa : float
+        Cut-off of eqs. (11)-(12).
+    n_blocks : int
+        Time blocks of the averaging window for the P_s interval (:func:`compare.fit_profiles`).
+    steady : dict
+        Keywords of :func:`compare.steady_state` (``n_blocks``, ``min_tail``, ...).
+    window : (float, float) or None
+        Fixed averaging window [sqrt(d_s/g)]; None: from the steady time to the end of the run.
+    snapshot_ratios, snapshot_times : tuple of float
+        Fig. 2: rows (ratios) and columns (times, the nearest stored snapshot is drawn).
+    com_ratios : tuple of float
+        Fig. 3: the ratios whose centres of mass are drawn (the paper: 1.1, 1.3, 2.0).
+    profile_ratios : tuple of float or None
+        Fig. 4: the ratios whose profiles are drawn (None: all).
+    fractions_ratio : float
+        Fig. 5: the ratio whose volume fractions are drawn (the paper: 1.6).
+    render_size : (int, int)
+        Fig. 2: pixel size of one panel.
+    """
+
+    name: str
+    base: object
+    ratios: tuple = RATIOS
+    summary: str = ""
+    provisional: bool = True
+    width: float = 0.5
+    dz: float = 0.1
+    kappa: float = 0.01
+    n_blocks: int = 5
+    steady: dict = field(default_factory=lambda: {"n_blocks": 8, "min_tail": 0.25})
+    window: tuple | None = None
+    snapshot_ratios: tuple = (1.1, 1.5, 2.0)
+    snapshot_times: tuple = (1.0, 5.0, 60.0)
+    com_ratios: tuple = (1.1, 1.3, 2.0)
+    profile_ratios: tuple | None = None
+    fractions_ratio: float = 1.6
+    render_size: tuple = (900, 540)
+
+    def __post_init__(self):
+        import dem
+
+        if not isinstance(self.base, dem.Scene):
+            raise ValueError(f"preset.base: must be a dem.Scene, got {type(self.base).__name__}")
+        ratios = tuple(float(r) for r in self.ratios)
+        if not ratios:
+            raise ValueError("preset.ratios: must hold at least one size ratio")
+        if len(set(round(r, 9) for r in ratios)) != len(ratios):
+            raise ValueError(f"preset.ratios = {ratios}: must be distinct")
+        for r in ratios:
+            self.base.replace(particles={"size_ratio": r})  # validates (ValueError names the key)
+        object.__setattr__(self, "ratios", ratios)
+        if isinstance(self.n_blocks, bool) or not isinstance(self.n_blocks, int) or self.n_blocks < 1:
+            raise ValueError(f"preset.n_blocks = {self.n_blocks!r}: must be an integer >= 1")
+        if not (0 < self.width and 0 < self.dz):
+            raise ValueError(f"preset.width, preset.dz = {self.width!r}, {self.dz!r}: must be > 0")
+        if self.window is not None:
+            lo, hi = (float(v) for v in self.window)
+            if not lo < hi:
+                raise ValueError(f"preset.window = {self.window!r}: must be (t_start, t_end), t_start < t_end")
+
+    def scene(self, size_ratio: float):
+        """The scene of one run: ``base`` with ``particles.size_ratio = size_ratio``."""
+        return self.base.replace(particles={"size_ratio": float(size_ratio)})
+
+    def scenes(self) -> dict:
+        """``{"ratio1.1": scene, ...}``: the runs of this preset, named for :func:`run_sweep`."""
+        return {run_name(r): self.scene(r) for r in self.ratios}
+
+    def replace(self, **changes) -> "Preset":
+        """A copy with some attributes changed (``base`` may be a dict of Scene parts)."""
+        if isinstance(changes.get("base"), dict):
+            changes["base"] = self.base.replace(**changes["base"])
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict:
+        """JSON-ready description (the base scene as a dict)."""
+        out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        out["base"] = self.base.to_dict()
+        return out
+
+
+def run_name(size_ratio: float) -> str:
+    """The run's name in the sweep: ``ratio1.1`` ... ``ratio2.0`` (more digits when needed)."""
+    r = float(size_ratio)
+    return f"ratio{r:.1f}" if abs(r - round(r, 1)) < 1e-9 else f"ratio{r:g}"
+
+
+# ----------------------------------------------------------------------------- the presets
+def _quick():
+    import dem
+
+    # PROVISIONAL (issue 7 sets these from the trade study; docs/reproduce.md says why):
+    # the authors' as-run contact law (t_c = 0.0287, r_c = 0.38, mu 0.8; 5.7x fewer steps
+    # than the caption's t_c = 0.005), a 10 x 5 d_s box (the paper: 83.3 x 5) holding about
+    # half the paper's depth (270 small particles: ~10 d_s instead of ~22 d_s), started
+    # segregated (small below large: the cheap route of DESIGN.md) and run to t = 300.
+    base = dem.Scene.paper_as_run(
+        2.0,
+        particles={"n_small": 270, "phi0": 0.5},
+        box={"length": 10.0, "width": 5.0, "inclination": 25.0},
+        time={"dt_over_tc": 0.02, "t_end": 300.0, "output_interval": 3.0, "checkpoint_interval": 50.0},
+        start={"kind": "segregated", "solid_fraction": 0.3},
+    )
+    return Preset("quick", base, summary=(
+        "PROVISIONAL quick preset: 10 x 5 d_s box, 270 small particles (about half the paper's "
+        "depth), the as-run contact law (t_c 0.0287, r_c 0.38, mu 0.8), segregated start, t = 300"),
+        snapshot_times=(1.0, 20.0, 300.0))
+
+
+def _paper():
+    import dem
+
+    # The caption's contact law (Scene.paper). PROVISIONAL run length: the caption's dt makes
+    # steady state (about t = 1000 at this depth, DESIGN.md) cost ~1e7 steps per run.
+    base = dem.Scene.paper(2.0, time={"t_end": 2000.0, "output_interval": 10.0, "checkpoint_interval": 50.0})
+    return Preset("paper", base, summary=(
+        "paper (Table 1 caption): 83.3 x 5 d_s, 5000 small, r_c 0.6, t_c 0.005, mu 0.5, random "
+        "start; PROVISIONAL run length t = 2000"), snapshot_times=(1.0, 5.0, 60.0))
+
+
+def _paper_as_run():
+    import dem
+
+    base = dem.Scene.paper_as_run(2.0)  # t_end 2000, outputs every 10
+    return Preset("paper-as-run", base, summary=(
+        "paper as run by its authors: 83.3 x 5 d_s, 5000 small, k_n 29 N/m, gamma 1.17e-3 kg/s "
+        "(t_c 0.0287, r_c 0.38), mu 0.8, random start; PROVISIONAL run length t = 2000"),
+        snapshot_times=(1.0, 5.0, 60.0))
+
+
+_FACTORIES = {"quick": _quick, "paper": _paper, "paper-as-run": _paper_as_run}
+PRESETS = tuple(_FACTORIES)
+
+
+def preset_names() -> tuple:
+    """The names :func:`get_preset` knows."""
+    return PRESETS
+
+
+def get_preset(name) -> Preset:
+    """The preset called ``name`` (``quick``, ``paper``, ``paper-as-run``); a Preset is returned as is."""
+    if isinstance(name, Preset):
+        return name
+    key = str(name).replace("_", "-")
+    if key not in _FACTORIES:
+        raise ValueError(f"preset = {name!r}: must be one of {', '.join(map(repr, PRESETS))}")
+    return _FACTORIES[key]()

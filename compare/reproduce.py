@@ -1,0 +1,660 @@
+"""``segcal reproduce``: the paper's Figures 2-6 and its P_s table from one command.
+
+For each size ratio of a preset (:mod:`compare.presets`; the paper's 1.1 ... 2.0) the DEM
+scene is run through :func:`compare.sweep.run_sweep` (Dask; finished runs reused by scene
+hash, unfinished ones resumed from their checkpoints), coarse-grained into (t, z) profiles
+(eqs. 3-5, on the workers), tested for steady state from the centres of mass (Fig. 3),
+averaged over the steady window, scaled (eqs. 9-12) and fitted with eq. (7) for both
+scalings zhat_f and zhat_d; eq. (13) is fitted to the steady P_s. A run that never got
+steady keeps its row, flagged ``steady = False`` with the reason, and is *not* fitted (unless
+``fit_unsteady``); it is left out of eq. (13).
+
+Written into ``out``:
+
+- ``fig2_snapshots`` ... ``fig6_peclet`` (``.png`` and ``.pdf``, :mod:`compare.figures`);
+- ``results.csv``: one row per ratio, columns :data:`RESULT_COLUMNS` then :data:`EXTRA_COLUMNS`;
+- ``results.json``: the preset, eq. (13)'s P_max and k with 95% intervals (both scalings),
+  every row, and every run's scene, directory, status and timings;
+- ``runs/NAME-KEY/``: the run directories (docs/dem.md), ``profiles.nc`` in each.
+
+:func:`sweep` does the same for any list or grid of scenes (:mod:`compare.sweep_spec`).
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import math
+import os
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["reproduce", "sweep", "run_task", "analyse_profiles", "analyse_run", "write_figures",
+           "write_table", "Reproduction", "RunAnalysis", "RESULT_COLUMNS", "EXTRA_COLUMNS"]
+
+#: The columns of results.csv the issue fixes, in order.
+RESULT_COLUMNS = ("size_ratio", "peclet", "peclet_ci_low", "peclet_ci_high", "peclet_dense",
+                  "phi0", "base", "surface", "dense_surface", "steady_time")
+#: Further columns, after those: the dense-layer interval and phi0, the flags, the run's facts.
+EXTRA_COLUMNS = ("peclet_dense_ci_low", "peclet_dense_ci_high", "phi0_dense", "window_start",
+                 "window_end", "t_end", "steady", "fitted", "status", "note", "run")
+
+RUNS_DIR = "runs"
+
+
+# ----------------------------------------------------------------------------- the worker task
+def run_task(scene, run_dir, threads, *, width=0.5, dz=0.1):
+    """Sweep task: ``dem.simulate`` the scene, then coarse-grain it (``profiles.nc``).
+
+    Coarse-graining on the worker spreads its cost over the cluster; the main process then
+    reads the saved profiles. Returns :func:`compare.sweep.simulate_task`'s dict.
+    """
+    import dem
+    from compare.sweep import simulate_task
+
+    value = simulate_task(scene, run_dir, threads)
+    dem.profiles(run_dir, width=width, dz=dz)
+    return value
+
+
+# ----------------------------------------------------------------------------- analysis
+@dataclass
+class RunAnalysis:
+    """What one run gives: its results row and the data its figures need.
+
+    Attributes
+    ----------
+    row : dict
+        The results.csv row (:data:`RESULT_COLUMNS` and :data:`EXTRA_COLUMNS`).
+    profiles : xarray.Dataset or None
+        The (t, z) profiles.
+    steady : compare.steady.SteadyState or None
+    fit : dict or None
+        :func:`compare.fit_profiles`'s result (``f``, ``d``, ``average``, ``bounds``, ...).
+    average : xarray.Dataset or None
+        The profiles averaged over the window (over z).
+    bounds : xarray.Dataset or None
+        b, s_f, s_d of that average.
+    """
+
+    row: dict
+    profiles: object = None
+    steady: object = None
+    fit: dict | None = None
+    average: object = None
+    bounds: object = None
+    run: dict = field(default_factory=dict)
+
+
+def _empty_row(size_ratio, name=""):
+    row = {c: math.nan for c in RESULT_COLUMNS + EXTRA_COLUMNS}
+    row.update(size_ratio=float(size_ratio), steady=False, fitted=False, status="", note="", run=name)
+    return row
+
+
+def analyse_profiles(profiles, preset, *, size_ratio=None, name="", fit_unsteady=False):
+    """Steady state, averaging, bounds and the P_s fits of one run's profiles.
+
+    Parameters
+    ----------
+    profiles : xarray.Dataset
+        Dims (t, z) from :func:`dem.profiles` (``com_small``, ``com_large``, volumes,
+        ``density``, ``stress_zz``).
+    preset : compare.presets.Preset
+        Its ``steady``, ``window``, ``n_blocks`` and ``kappa`` are used.
+    size_ratio : float, optional
+        Default: ``profiles.attrs["size_ratio"]``.
+    fit_unsteady : bool
+        Fit a run that is not steady over its last quarter (still flagged ``steady = False``).
+
+    Returns
+    -------
+    RunAnalysis
+        ``row["status"]``: ``"ok"``, ``"not steady"`` (not fitted), ``"not steady, fitted"``.
+        The bounds (b, s_f, s_d) are filled in every case, from the last quarter when not steady.
+    """
+    from compare.bounds import flow_bounds
+    from compare.fit import fit_profiles
+    from compare.steady import steady_state
+    from dem.profiles import time_average
+
+    ratio = float(size_ratio if size_ratio is not None else profiles.attrs.get("size_ratio", math.nan))
+    row = _empty_row(ratio, name)
+    t = profiles.t.values
+    try:
+        st = steady_state(t, profiles, **preset.steady)
+        reason = st.reason
+    except ValueError as err:  # too short a series to judge
+        st, reason = None, f"not steady: cannot judge steady state ({err})"
+    steady = st is not None and st.steady
+    if preset.window is not None:
+        window = tuple(float(v) for v in preset.window)
+        if steady and st.t_steady > window[0]:
+            steady = False
+            reason = f"not steady at the preset's window start t = {window[0]:g}: {st.reason}"
+    elif steady:
+        window = tuple(float(v) for v in st.window)
+    else:
+        window = (float(t[0] + 0.75 * (t[-1] - t[0])), float(t[-1]))
+    row.update(steady=bool(steady), steady_time=float(st.t_steady) if steady else math.nan,
+               window_start=window[0], window_end=window[1], t_end=float(t[-1]), note=reason)
+    out = RunAnalysis(row=row, profiles=profiles, steady=st)
+    if steady or fit_unsteady:
+        res = fit_profiles(profiles, window=window, n_blocks=preset.n_blocks, kappa=preset.kappa)
+        out.fit, out.average, out.bounds = res, res["average"], res["bounds"]
+        for key, cols in (("f", ("peclet", "peclet_ci_low", "peclet_ci_high", "phi0")),
+                          ("d", ("peclet_dense", "peclet_dense_ci_low", "peclet_dense_ci_high", "phi0_dense"))):
+            fit = res[key]
+            if fit is not None:
+                row.update(zip(cols, (fit.peclet, fit.ci95[0], fit.ci95[1], fit.phi0)))
+        row["fitted"] = res["f"] is not None
+        row["status"] = "ok" if steady else "not steady, fitted"
+    else:
+        out.average = time_average(profiles, *window)
+        out.bounds = flow_bounds(out.average, kappa=preset.kappa)
+        row["status"] = "not steady"
+    b = out.bounds
+    row.update(base=float(b.b), surface=float(b.s_f), dense_surface=float(b.s_d))
+    return out
+
+
+def analyse_run(run_dir, preset, *, size_ratio=None, name="", fit_unsteady=False):
+    """:func:`analyse_profiles` of a run directory (its ``profiles.nc``, made if missing)."""
+    import dem
+
+    ds = dem.profiles(run_dir, width=preset.width, dz=preset.dz)
+    return analyse_profiles(ds, preset, size_ratio=size_ratio, name=name, fit_unsteady=fit_unsteady)
+
+
+def _safe_analyse(result, preset, ratio, fit_unsteady):
+    """Analyse one sweep result; failures and errors become a flagged row, never an exception."""
+    if not result.ok:
+        row = _empty_row(ratio, result.name)
+        row.update(status="run failed", note=result.error or "")
+        return RunAnalysis(row=row)
+    try:
+        return analyse_run(result.run_dir, preset, size_ratio=ratio, name=result.name,
+                           fit_unsteady=fit_unsteady)
+    except Exception as err:  # noqa: BLE001 - reported in the table, the others go on
+        row = _empty_row(ratio, result.name)
+        row.update(status="analysis failed", note=f"{type(err).__name__}: {err}")
+        return RunAnalysis(row=row)
+
+
+# ----------------------------------------------------------------------------- eq. (13)
+def fit_saturation_rows(rows, column="peclet"):
+    """Eq. (13) through the steady, fitted rows: a JSON-ready dict, or one saying why not."""
+    from compare.fit import fit_saturation
+
+    use = [r for r in rows if r["steady"] and np.isfinite(r[column]) and r["size_ratio"] > 1]
+    out = {"column": column, "n_ratios": len(use), "ratios": [r["size_ratio"] for r in use]}
+    if len({round(r["size_ratio"], 9) for r in use}) < 3:
+        out["note"] = f"not fitted: {len(use)} steady ratio(s) with a finite {column}, need 3"
+        return out
+    x = np.array([r["size_ratio"] for r in use])
+    y = np.array([r[column] for r in use])
+    lo = np.array([r[f"{column}_ci_low"] for r in use])
+    hi = np.array([r[f"{column}_ci_high"] for r in use])
+    ci = np.column_stack([lo, hi]) if np.all(np.isfinite(lo) & np.isfinite(hi) & (hi > lo)) else None
+    try:
+        sat = fit_saturation(x, y, ci95=ci)
+    except (ValueError, RuntimeError) as err:
+        out["note"] = f"not fitted: {type(err).__name__}: {err}"
+        return out
+    out.update(P_max=sat.p_max, P_max_ci95=list(sat.ci95_p_max), k=sat.k, k_ci95=list(sat.ci95_k),
+               reduced_chi2=sat.reduced_chi2, weighted=ci is not None)
+    return out
+
+
+# ----------------------------------------------------------------------------- figures
+def _pick(requested, available):
+    """For each requested ratio the nearest available one (deduplicated, in order)."""
+    if not available:
+        return []
+    avail = sorted(available)
+    out = []
+    for r in requested if requested is not None else avail:
+        best = min(avail, key=lambda a: abs(a - r))
+        if best not in out:
+            out.append(best)
+    return out
+
+
+def write_figures(analyses, preset, out_dir, *, run_dirs=None, saturation=None, render=True,
+                  echo=print):
+    """Figs. 2-6 into ``out_dir`` from the analyses of the runs; returns ``{name: status}``.
+
+    Parameters
+    ----------
+    analyses : Mapping[float, RunAnalysis]
+        Size ratio -> its analysis.
+    preset : compare.presets.Preset
+        Which ratios and times each figure shows.
+    run_dirs : Mapping[float, str], optional
+        Size ratio -> run directory (Fig. 2 renders snapshots from them).
+    saturation : dict, optional
+        :func:`fit_saturation_rows` of the full-depth P_s (Fig. 6's solid line).
+    render : bool
+        Draw Fig. 2 (pyvista, off screen).
+
+    A figure that cannot be drawn (no steady run, rendering unavailable) is reported in the
+    returned status and skipped; the others are still drawn.
+    """
+    import matplotlib.pyplot as plt
+
+    from compare.figures import fig2_snapshots, fig3_com, fig4_profiles, fig5_volume_fractions, fig6_peclet
+
+    out_dir = Path(out_dir)
+    status = {}
+
+    def attempt(name, make):
+        try:
+            fig = make()
+        except Exception as err:  # noqa: BLE001 - one figure's trouble does not stop the others
+            status[name] = f"failed: {type(err).__name__}: {err}"
+            echo(f"reproduce: {name} not drawn: {type(err).__name__}: {err}")
+            return
+        if fig is None:
+            status.setdefault(name, "skipped")
+            return
+        plt.close(fig)
+        status[name] = "ok"
+
+    # Fig. 2: snapshots of three ratios at three times
+    def fig2():
+        if not render:
+            status["fig2_snapshots"] = "skipped: rendering off"
+            return None
+        dirs = run_dirs or {}
+        ratios = _pick(preset.snapshot_ratios, [r for r in dirs if dirs[r] is not None])
+        if not ratios:
+            status["fig2_snapshots"] = "skipped: no run directory"
+            return None
+        from dem.render import render_run
+
+        w, h = preset.render_size
+        images = {(r, float(t)): render_run(dirs[r], t, window_size=(w, h))[0]
+                  for r in ratios for t in preset.snapshot_times}
+        return fig2_snapshots.plot(images, out_dir=out_dir)
+
+    with_bounds = {r: a for r, a in analyses.items() if a.bounds is not None and a.profiles is not None
+                   and float(a.bounds.s_f) > float(a.bounds.b)}
+
+    def fig3():
+        ratios = _pick(preset.com_ratios, list(with_bounds))
+        if not ratios:
+            status["fig3_com"] = "skipped: no run with profiles"
+            return None
+        com, steady_time = {}, {}
+        for r in ratios:
+            a = with_bounds[r]
+            b, s = float(a.bounds.b), float(a.bounds.s_f)
+            com[r] = {"t": a.profiles.t.values,
+                      **{k: (a.profiles[f"com_{k}"].values - b) / (s - b) for k in ("small", "large", "all")}}
+            if a.row["steady"]:
+                steady_time[r] = a.row["steady_time"]
+        return fig3_com.plot(com, steady_time=steady_time, out_dir=out_dir)
+
+    fitted = {r: a for r, a in analyses.items() if a.fit is not None and a.fit.get("f") is not None}
+
+    def fig4():
+        ratios = _pick(preset.profile_ratios, list(fitted))
+        if not ratios:
+            status["fig4_profiles"] = "skipped: no fitted run"
+            return None
+        recs = {r: {"zhat": fitted[r].fit["f"].zhat, "phi": np.clip(fitted[r].fit["f"].phi, 0, 1),
+                    "fit": fitted[r].fit["f"]} for r in ratios}
+        return fig4_profiles.plot(recs, out_dir=out_dir, ncols=min(5, len(recs)))
+
+    def fig5():
+        ratios = _pick([preset.fractions_ratio], list(with_bounds))
+        if not ratios:
+            status["fig5_volume_fractions"] = "skipped: no run with profiles"
+            return None
+        a = with_bounds[ratios[0]]
+        b, s_f, s_d = float(a.bounds.b), float(a.bounds.s_f), float(a.bounds.s_d)
+        show = a.average.sel(z=slice(b - 3.0, s_f + 4.0))
+        return fig5_volume_fractions.plot(show.z.values, show.volume_small.values, show.volume_large.values,
+                                          show.volume.values, s_d if np.isfinite(s_d) else s_f,
+                                          base=b, surface=s_f, ratio=ratios[0], out_dir=out_dir)
+
+    def fig6():
+        rows = [a.row for a in analyses.values() if np.isfinite(a.row["peclet"])]
+        if not rows:
+            status["fig6_peclet"] = "skipped: no fitted run"
+            return None
+        cols = {}
+        for c in ("size_ratio", "peclet", "peclet_ci_low", "peclet_ci_high"):
+            cols[c] = np.array([r[c] for r in rows], dtype=float)
+        dense = np.array([r["peclet_dense"] for r in rows], dtype=float)
+        if np.all(np.isfinite(dense)):
+            for c in ("peclet_dense", "peclet_dense_ci_low", "peclet_dense_ci_high"):
+                cols[c] = np.array([r[c] for r in rows], dtype=float)
+        fit = None
+        if saturation and "P_max" in saturation:
+            fit = (saturation["P_max"], saturation["k"])
+        return fig6_peclet.plot(cols, fit=fit, out_dir=out_dir)
+
+    for name, make in (("fig2_snapshots", fig2), ("fig3_com", fig3), ("fig4_profiles", fig4),
+                       ("fig5_volume_fractions", fig5), ("fig6_peclet", fig6)):
+        attempt(name, make)
+    return status
+
+
+# ----------------------------------------------------------------------------- tables
+def _jsonable(v):
+    if isinstance(v, dict):
+        return {str(k): _jsonable(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_jsonable(x) for x in v]
+    if isinstance(v, (np.bool_, bool)):
+        return bool(v)
+    if isinstance(v, (np.integer,)):
+        return int(v)
+    if isinstance(v, (float, np.floating)):
+        v = float(v)
+        return v if math.isfinite(v) else None
+    if isinstance(v, np.ndarray):
+        return _jsonable(v.tolist())
+    return v
+
+
+def write_table(rows, path, *, leading=()):
+    """Write rows as CSV: ``leading`` columns (e.g. swept fields) first, then the result columns."""
+    import pandas as pd
+
+    cols = list(leading) + [c for c in RESULT_COLUMNS + EXTRA_COLUMNS if c not in leading]
+    frame = pd.DataFrame([{c: r.get(c, math.nan) for c in cols} for r in rows], columns=cols)
+    tmp = f"{path}.tmp"
+    frame.to_csv(tmp, index=False, float_format="%.6g")
+    os.replace(tmp, path)
+    return frame
+
+
+def _write_json(obj, path):
+    tmp = f"{path}.tmp"
+    with open(tmp, "w") as f:
+        json.dump(_jsonable(obj), f, indent=1)
+    os.replace(tmp, path)
+
+
+# ----------------------------------------------------------------------------- progress
+class _Progress:
+    """A bar over simulated time of all runs, from their run directories (polled)."""
+
+    def __init__(self, runs, enabled=True, interval=2.0):
+        self.runs = runs  # [(run_dir, scene)]
+        self.enabled = enabled and bool(runs)
+        self.interval = interval
+        self._stop = threading.Event()
+        self._thread = None
+        self.bar = None
+
+    def _state(self):
+        from compare.sweep import MARKER
+
+        t_done, n_done = 0.0, 0
+        for run_dir, scene in self.runs:
+            t_end = scene.time.t_end
+            if os.path.exists(os.path.join(run_dir, MARKER)):
+                t_done += t_end
+                n_done += 1
+                continue
+            try:
+                n = len([p for p in os.listdir(os.path.join(run_dir, "snapshots")) if p.endswith(".h5")])
+            except OSError:
+                n = 0
+            t_done += min(t_end, max(0, n - 1) * scene.time.output_interval)
+        return t_done, n_done
+
+    def _loop(self):
+        while not self._stop.wait(self.interval):
+            self._update()
+
+    def _update(self):
+        t, n = self._state()
+        self.bar.n = round(t, 3)
+        self.bar.set_postfix_str(f"{n}/{len(self.runs)} runs done", refresh=False)
+        self.bar.refresh()
+
+    def __enter__(self):
+        if self.enabled:
+            from tqdm.auto import tqdm
+
+            total = sum(s.time.t_end for _, s in self.runs)
+            self.bar = tqdm(total=round(total, 3), unit="t", desc="simulate", file=sys.stderr,
+                            bar_format="{desc}: {percentage:3.0f}%|{bar}| t = {n:.0f}/{total:.0f} "
+                                       "[{elapsed}<{remaining}{postfix}]")
+            self._update()
+            self._thread = threading.Thread(target=self._loop, daemon=True)
+            self._thread.start()
+        return self
+
+    def __exit__(self, *exc):
+        if self._thread is not None:
+            self._stop.set()
+            self._thread.join()
+            self._update()
+            self.bar.close()
+        return False
+
+
+# ----------------------------------------------------------------------------- orchestration
+@dataclass
+class Reproduction:
+    """What :func:`reproduce` (or :func:`sweep`) did.
+
+    Attributes
+    ----------
+    out_dir : str
+    rows : list of dict
+        The results.csv rows, in run order.
+    analyses : dict
+        Run name -> :class:`RunAnalysis`.
+    runs : list of compare.sweep.RunResult
+    saturation : dict
+        Eq. (13) for ``"full"`` (zhat_f) and ``"dense"`` (zhat_d) P_s.
+    figures : dict
+        Figure name -> ``"ok"`` or why not.
+    wall_time : float
+        Seconds, the whole call; ``timings`` per stage.
+    """
+
+    out_dir: str
+    rows: list
+    analyses: dict
+    runs: list
+    saturation: dict = field(default_factory=dict)
+    figures: dict = field(default_factory=dict)
+    wall_time: float = 0.0
+    timings: dict = field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        """Every run finished and every row is steady and fitted."""
+        return all(r["status"] == "ok" for r in self.rows)
+
+
+def _run_and_analyse(scenes, preset, out_dir, *, task, scheduler, workers, threads_per_run,
+                     progress, fit_unsteady, echo, ratio_of):
+    from compare.sweep import run_sweep, scene_key
+
+    runs_dir = Path(out_dir) / RUNS_DIR
+    todo = [(str(runs_dir / f"{name}-{scene_key(s)}"), s) for name, s in scenes.items()]
+    if task is None:
+        task = functools.partial(run_task, width=preset.width, dz=preset.dz)
+    t0 = time.perf_counter()
+    with _Progress(todo, enabled=progress):
+        results = run_sweep(scenes, runs_dir, task=task, scheduler=scheduler, workers=workers,
+                            threads_per_run=threads_per_run, progress=False)
+    t_sim = time.perf_counter() - t0
+    reused = sum(r.reused for r in results)
+    echo(f"reproduce: {len(results)} runs ({reused} reused, {sum(not r.ok for r in results)} failed) "
+         f"in {t_sim:.0f} s")
+    for r in results:
+        if not r.ok:
+            echo(f"reproduce: run {r.name} FAILED: {r.error}")
+    t1 = time.perf_counter()
+    analyses = {}
+    for r in results:
+        ratio = ratio_of(scenes[r.name])
+        a = _safe_analyse(r, preset, ratio, fit_unsteady)
+        a.run = {"name": r.name, "run_dir": r.run_dir, "ok": r.ok, "reused": r.reused,
+                 "error": r.error, "elapsed": r.elapsed, "value": r.value,
+                 "scene": scenes[r.name].to_dict(), "steady_reason": a.row["note"]}
+        analyses[r.name] = a
+        echo("reproduce: " + _row_text(a.row))
+    return results, analyses, {"simulate": t_sim, "analyse": time.perf_counter() - t1}
+
+
+def _row_text(row):
+    head = f"{row['run']} (d_l/d_s = {row['size_ratio']:g}): "
+    if row["status"] in ("run failed", "analysis failed"):
+        return head + f"{row['status'].upper()}: {row['note']}"
+    if not row["fitted"]:
+        return head + f"NOT STEADY, not fitted: {row['note']}"
+    txt = (f"P_s = {row['peclet']:.3g} [{row['peclet_ci_low']:.3g}, {row['peclet_ci_high']:.3g}], "
+           f"dense layer {row['peclet_dense']:.3g}, phi0 = {row['phi0']:.3f}")
+    if row["steady"]:
+        return head + txt + f"; steady from t = {row['steady_time']:g}"
+    return head + txt + f"; NOT STEADY (fitted anyway over the last quarter): {row['note']}"
+
+
+def reproduce(preset="quick", out="reproduce", *, scheduler=None, workers=None, threads_per_run=None,
+              task=None, progress=True, render=True, fit_unsteady=False, echo=print):
+    """Run the preset's size ratios, fit P_s and eq. (13), write Figs. 2-6 and the tables.
+
+    Parameters
+    ----------
+    preset : str or compare.presets.Preset
+        ``"quick"`` (default), ``"paper"``, ``"paper-as-run"``, or a :class:`Preset`.
+    out : str or path
+        Output directory (created): figures, results.csv, results.json, ``runs/``.
+    scheduler : str, optional
+        Address of an existing Dask scheduler; default a LocalCluster on this machine.
+    workers, threads_per_run : int, optional
+        LocalCluster workers and Numba threads per run (:func:`compare.sweep.run_sweep`).
+    task : callable, optional
+        The sweep task ``task(scene, run_dir, threads)`` (default :func:`run_task`).
+    progress : bool
+        Show a bar over simulated time, and one line per run.
+    render : bool
+        Draw Fig. 2 (pyvista off screen).
+    fit_unsteady : bool
+        Fit runs that are not steady over their last quarter (flagged; never in eq. 13).
+    echo : callable
+        Where the report lines go (default ``print``).
+
+    Returns
+    -------
+    Reproduction
+    """
+    from compare.presets import get_preset
+
+    t_start = time.perf_counter()
+    preset = get_preset(preset)
+    out_dir = Path(out)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    echo(f"reproduce: preset {preset.name!r}: {preset.summary or ''}")
+    if preset.provisional:
+        echo("reproduce: NOTE the preset's values are provisional (issue 7's trade study sets them)")
+    scenes = preset.scenes()
+    results, analyses, timings = _run_and_analyse(
+        scenes, preset, out_dir, task=task, scheduler=scheduler, workers=workers,
+        threads_per_run=threads_per_run, progress=progress, fit_unsteady=fit_unsteady, echo=echo,
+        ratio_of=lambda s: s.particles.size_ratio)
+    rows = [a.row for a in analyses.values()]
+    saturation = {"full": fit_saturation_rows(rows, "peclet"), "dense": fit_saturation_rows(rows, "peclet_dense")}
+    t2 = time.perf_counter()
+    by_ratio = {a.row["size_ratio"]: a for a in analyses.values()}
+    run_dirs = {a.row["size_ratio"]: a.run["run_dir"] for a in analyses.values() if a.run.get("ok")}
+    figures = write_figures(by_ratio, preset, out_dir, run_dirs=run_dirs, saturation=saturation["full"],
+                            render=render, echo=echo)
+    timings["figures"] = time.perf_counter() - t2
+    write_table(rows, out_dir / "results.csv")
+    rep = Reproduction(str(out_dir), rows, analyses, results, saturation, figures,
+                       time.perf_counter() - t_start, timings)
+    _write_json(_record(rep, preset), out_dir / "results.json")
+    _report(rep, echo)
+    return rep
+
+
+def _record(rep, preset, **extra):
+    from compare.figures.fig6_peclet import PAPER_FIT
+
+    return {"preset": preset.name, "provisional": preset.provisional, "summary": preset.summary,
+            "analysis": {k: v for k, v in preset.to_dict().items() if k != "base"},
+            "P_max": rep.saturation.get("full", {}).get("P_max"),
+            "P_max_ci95": rep.saturation.get("full", {}).get("P_max_ci95"),
+            "k": rep.saturation.get("full", {}).get("k"),
+            "k_ci95": rep.saturation.get("full", {}).get("k_ci95"),
+            "saturation": rep.saturation, "paper": {"P_max": PAPER_FIT[0], "k": PAPER_FIT[1]},
+            "rows": rep.rows, "runs": [a.run for a in rep.analyses.values()],
+            "figures": rep.figures, "wall_time": rep.wall_time, "timings": rep.timings, **extra}
+
+
+def _report(rep, echo):
+    sat = rep.saturation.get("full", {})
+    if "P_max" in sat:
+        echo(f"reproduce: eq. (13), full depth: P_max = {sat['P_max']:.3g} "
+             f"[{sat['P_max_ci95'][0]:.3g}, {sat['P_max_ci95'][1]:.3g}], k = {sat['k']:.3g} "
+             f"[{sat['k_ci95'][0]:.3g}, {sat['k_ci95'][1]:.3g}] (paper: 7.35, 5.21)")
+    elif sat:
+        echo(f"reproduce: eq. (13) {sat.get('note', 'not fitted')}")
+    bad = [r["run"] for r in rep.rows if r["status"] != "ok"]
+    if bad:
+        echo(f"reproduce: {len(bad)} run(s) not steady or failed (flagged in results.csv): {', '.join(bad)}")
+    for name, st in rep.figures.items():
+        if st != "ok":
+            echo(f"reproduce: {name}: {st}")
+    echo(f"reproduce: wrote {rep.out_dir}/results.csv, results.json and the figures "
+         f"in {rep.wall_time:.0f} s")
+
+
+def sweep(spec, out=None, *, preset=None, scheduler=None, workers=None, threads_per_run=None,
+          task=None, progress=True, fit_unsteady=False, echo=print):
+    """``segcal sweep SWEEP.toml``: run a list or grid of scenes and tabulate P_s for each.
+
+    Parameters
+    ----------
+    spec : str, path, dict or compare.sweep_spec.SweepSpec
+        The sweep (see :mod:`compare.sweep_spec` and docs/reproduce.md).
+    out : str or path, optional
+        Output directory (default: the spec's ``out``, else ``sweep-<file stem>``).
+    preset : str, optional
+        Override the spec's base preset.
+
+    Writes ``out/results.csv`` (the swept fields first, then the columns of reproduce's
+    table), ``out/results.json`` (the spec, every row and run with its scene) and the run
+    directories under ``out/runs/``. Returns a :class:`Reproduction` (no figures).
+    """
+    from compare.sweep_spec import SweepSpec, load_spec
+
+    t_start = time.perf_counter()
+    if not isinstance(spec, SweepSpec):
+        spec = load_spec(spec, preset=preset)
+    elif preset is not None:
+        spec = spec.with_preset(preset)
+    out_dir = Path(out if out is not None else spec.out)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    scenes = spec.scenes()
+    points = dict(zip(scenes, spec.points))
+    echo(f"sweep: {len(scenes)} runs ({spec.mode} over {', '.join(spec.fields)}), base preset "
+         f"{spec.preset.name!r}")
+    results, analyses, timings = _run_and_analyse(
+        scenes, spec.preset, out_dir, task=task, scheduler=scheduler, workers=workers,
+        threads_per_run=threads_per_run, progress=progress, fit_unsteady=fit_unsteady, echo=echo,
+        ratio_of=lambda s: s.particles.size_ratio)
+    rows = []
+    for name, a in analyses.items():
+        rows.append({**points[name], **a.row})
+    write_table(rows, out_dir / "results.csv", leading=spec.fields)
+    rep = Reproduction(str(out_dir), rows, analyses, results, {}, {}, time.perf_counter() - t_start, timings)
+    _write_json(_record(rep, spec.preset, sweep=spec.to_dict()), out_dir / "results.json")
+    echo(f"sweep: wrote {out_dir}/results.csv and results.json in {rep.wall_time:.0f} s")
+    return rep
