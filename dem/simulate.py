@@ -165,8 +165,25 @@ class Simulation:
 
 
 # ----------------------------------------------------------------------------- run directory
-def _steps(interval, dt):
-    return max(1, int(round(interval / dt)))
+class _Grid:
+    """Event k (output or checkpoint) at step round(k * interval / dt): t_end = K * interval is hit."""
+
+    def __init__(self, interval, dt):
+        self.interval, self.dt = interval, dt
+
+    def step_of(self, k):
+        return int(round(k * self.interval / self.dt))
+
+    def next_after(self, s):
+        k = max(0, int(s * self.dt / self.interval) - 1)
+        while self.step_of(k) <= s:
+            k += 1
+        return self.step_of(k)
+
+    def index_at(self, s):
+        """k if step s is event k, else None."""
+        k = int(round(s * self.dt / self.interval))
+        return k if self.step_of(k) == s else None
 
 
 def _physics(scene: Scene) -> Scene:
@@ -206,8 +223,8 @@ def simulate(scene: Scene, run_dir, *, t_end: float | None = None, progress: boo
     ckpt = os.path.join(run_dir, "checkpoint.h5")
     log = _Log(os.path.join(run_dir, "log.txt"))
     dt = scene.dt
-    out_every = _steps(scene.time.output_interval, dt)
-    ck_every = _steps(scene.time.checkpoint_interval, dt)
+    outs = _Grid(scene.time.output_interval, dt)
+    cks = _Grid(scene.time.checkpoint_interval, dt)
     end_step = int(round(t_end / dt))
 
     if os.path.exists(ckpt):
@@ -235,13 +252,14 @@ def simulate(scene: Scene, run_dir, *, t_end: float | None = None, progress: boo
     try:
         while sim.step_count < end_step:
             s = sim.step_count
-            nxt = min(end_step, (s // out_every + 1) * out_every, (s // ck_every + 1) * ck_every,
+            nxt = min(end_step, outs.next_after(s), cks.next_after(s),
                       s + max(1, int(2e6 // max(sim.n_flow, 1))))
             sim.step(nxt - s)
             s = sim.step_count
-            if s % out_every == 0:
-                write_snapshot(snapshot_path(run_dir, s // out_every), sim.snapshot())
-            if s % ck_every == 0 and s != end_step:
+            k = outs.index_at(s)
+            if k is not None:
+                write_snapshot(snapshot_path(run_dir, k), sim.snapshot())
+            if cks.index_at(s) is not None and s != end_step:
                 sim.save_checkpoint(ckpt)
             if bar is not None:
                 el = _time.perf_counter() - t0

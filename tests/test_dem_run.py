@@ -1,0 +1,121 @@
+"""Runs of small chutes: they flow, lose nothing, resume bit for bit, and write a readable run directory."""
+
+import os
+
+import h5py
+import numpy as np
+import pytest
+
+import dem
+from compare.cli import main as segcal
+
+
+def _tiny(**kw):
+    return dem.Scene.tiny(n_small=120, t_end=0.4, **kw).replace(
+        time={"output_interval": 0.1, "checkpoint_interval": 0.15})
+
+
+def _h5_equal(a, b):
+    with h5py.File(a, "r") as fa, h5py.File(b, "r") as fb:
+        assert set(fa.keys()) == set(fb.keys())
+        for k in fa.keys():
+            x, y = fa[k][()], fb[k][()]
+            assert x.dtype == y.dtype and x.shape == y.shape, k
+            assert x.tobytes() == y.tobytes(), k
+        for k in fa.attrs:
+            if k != "scene":
+                assert np.array_equal(fa.attrs[k], fb.attrs[k]), k
+
+
+@pytest.mark.parametrize("model", ["normal", "tangential-dissipation", "friction"])
+def test_small_chute_flows_downslope_and_keeps_every_particle(model):
+    scene = dem.Scene.tiny(n_small=150, model=model)
+    sim = dem.Simulation(scene)
+    n = sim.n_flow
+    sim.step(int(round(3.0 / sim.dt)))
+    v = sim.velocities[:n]
+    z = sim.positions[:n, 2]
+    assert sim.n_flow == n and np.all(np.isfinite(sim.positions))
+    assert np.all(z > scene.base.wall_z)
+    assert v[:, 0].mean() > 0.5           # flowing down-slope (x)
+    assert abs(v[:, 1].mean()) < 0.2 * v[:, 0].mean()
+    if model == "normal":
+        assert np.all(sim.angular_velocities == 0)
+    else:
+        assert np.abs(sim.angular_velocities[:n]).max() > 0
+
+
+def test_resume_gives_the_same_bytes_as_an_uninterrupted_run(tmp_path):
+    scene = _tiny()
+    a, b = tmp_path / "a", tmp_path / "b"
+    dem.simulate(scene, a, progress=False)
+    dem.simulate(scene, b, t_end=0.2, progress=False)       # interrupted ...
+    dem.simulate(scene, b, progress=False)                  # ... and resumed to the same end
+    snaps_a = sorted(os.listdir(a / "snapshots"))
+    assert snaps_a == sorted(os.listdir(b / "snapshots")) and len(snaps_a) == 5
+    for name in snaps_a:
+        _h5_equal(a / "snapshots" / name, b / "snapshots" / name)
+    _h5_equal(a / "checkpoint.h5", b / "checkpoint.h5")
+
+
+def test_same_seed_same_bytes_and_threads_do_not_matter():
+    scene = _tiny()
+    runs = []
+    for threads in (1, 2, 1):
+        sim = dem.Simulation(scene, threads=threads)
+        sim.step(400)
+        runs.append((sim.positions.tobytes(), sim.velocities.tobytes(), sim.angular_velocities.tobytes()))
+    assert runs[0] == runs[1] == runs[2]
+    other = dem.Simulation(scene.replace(seed=1))
+    other.step(1)
+    assert other.positions.tobytes() != runs[0][0]
+
+
+def test_run_directory_reader_and_cli(tmp_path, capsys):
+    scene = dem.Scene.tiny(n_small=120, t_end=2.0).replace(time={"output_interval": 0.5})
+    path = tmp_path / "scene.toml"
+    scene.to_toml(path)
+    out = tmp_path / "run"
+    assert segcal(["run", str(path), "--out", str(out), "--no-progress"]) == 0
+    run = dem.open_run(out)
+    assert run.scene == scene
+    np.testing.assert_allclose(run.times, [0.0, 0.5, 1.0, 1.5, 2.0], atol=scene.dt)
+    snap = run.at(2.0)
+    n = len(snap.diameters)
+    assert snap.positions.shape == (n, 3) and snap.velocities.shape == (n, 3)
+    assert snap.small.sum() == scene.particles.n_small and snap.large.sum() == scene.particles.n_large
+    assert np.all((snap.positions[:, 0] >= 0) & (snap.positions[:, 0] < scene.box.length))
+    # contacts: i flowing, j a particle or the wall (-1)
+    assert len(snap.contact_i) > 0 and np.all(~snap.fixed[snap.contact_i])
+    assert snap.contact_force.shape == (len(snap.contact_i), 3)
+    touching = np.linalg.norm(snap.contact_branch, axis=1)
+    j = snap.contact_j
+    part = j >= 0
+    assert np.all(touching[part] < 0.5 * (snap.diameters[snap.contact_i[part]] + snap.diameters[j[part]]))
+    # the export subcommand writes a VTK file ParaView reads
+    vtp = tmp_path / "s.vtp"
+    assert segcal(["export", str(out), "--t", "1.0", "--out", str(vtp)]) == 0
+    text = vtp.read_text()
+    assert "<VTKFile" in text and f'NumberOfPoints="{n}"' in text
+    assert len(dem.read_snapshots(out, t_min=0.9)) == 3
+
+
+def test_resume_refuses_a_different_scene(tmp_path):
+    scene = _tiny()
+    dem.simulate(scene, tmp_path, t_end=0.1, progress=False)
+    with pytest.raises(ValueError, match="different scene"):
+        dem.simulate(scene.replace(contact={"mu": 0.3}), tmp_path, progress=False)
+
+
+@pytest.mark.parametrize("kind", ["random", "segregated"])
+def test_other_starts(kind):
+    scene = dem.Scene.tiny(n_small=100).replace(start={"kind": kind})
+    parts = dem.build(scene)
+    n = parts.n_flow
+    z = parts.positions[:n, 2]
+    small = parts.species[:n] == 0
+    if kind == "segregated":
+        assert z[small].max() <= z[~small].min()
+    sim = dem.Simulation(scene)
+    sim.step(200)
+    assert np.all(np.isfinite(sim.positions))
