@@ -36,6 +36,8 @@ SQRT_2PI = np.sqrt(2.0 * np.pi)
 PARTICLE_DENSITY = 6.0 / np.pi
 # Cap on the size of one (z, particle) block of work, in matrix entries.
 _CHUNK = 2_000_000
+# Gaussians are evaluated within this many widths of each particle (exp(-32) beyond).
+_CUT = 8.0
 
 
 # --------------------------------------------------------------------------- validation
@@ -125,15 +127,56 @@ def gaussian_1d(z, width):
     return np.exp(-0.5 * (np.asarray(z) / width) ** 2) / (SQRT_2PI * width)
 
 
+def _band(z, zp, width):
+    """Grid indices within ``_CUT`` widths of each source: (idx (n, m), valid (n, m), hi (n,))."""
+    lo = np.searchsorted(z, zp - _CUT * width, side="left")
+    hi = np.searchsorted(z, zp + _CUT * width, side="right")
+    m = int((hi - lo).max()) if zp.size else 0
+    idx = lo[:, None] + np.arange(m)[None, :]
+    valid = idx < hi[:, None]
+    return np.where(valid, idx, 0), valid, hi
+
+
+def _chunks(n, m):
+    step = max(1, _CHUNK // max(m, 1))
+    return (slice(a, a + step) for a in range(0, n, step))
+
+
 def _weighted_sums(z, zp, weights, width):
-    """``sum_i weights[i, k] W(z - zp[i])`` for every z: shape (nz, k); W unit-integral."""
+    """``sum_i weights[i, k] W(z - zp[i])`` for every z: shape (nz, k); W unit-integral.
+
+    The Gaussian is evaluated only within ``_CUT`` = 8 widths of each particle (beyond, it
+    is below 1e-14 of its peak), so the cost is particles x (16 widths / dz).
+    """
     out = np.zeros((z.size, weights.shape[1]))
-    step = max(1, _CHUNK // max(z.size, 1))
-    for start in range(0, zp.size, step):
-        sl = slice(start, start + step)
-        w = gaussian_1d(z[:, None] - zp[None, sl], width)
-        out += w @ weights[sl]
+    for sl in _chunks(zp.size, int(16 * width / max(np.min(np.diff(z)), 1e-12)) + 2):
+        idx, valid, _ = _band(z, zp[sl], width)
+        if idx.size == 0:
+            continue
+        w = np.where(valid, gaussian_1d(z[idx] - zp[sl, None], width), 0.0)
+        flat = idx.ravel()
+        for c in range(weights.shape[1]):
+            out[:, c] += np.bincount(flat, weights=(w * weights[sl, c, None]).ravel(),
+                                     minlength=z.size)
     return out
+
+
+def _cdf_sums(z, zsrc, weights, width):
+    """``sum_k weights[k] N((z - zsrc[k]) / width)`` for every z: shape (nz,).
+
+    Exact CDF within ``_CUT`` widths of each source, 0 below and the full weight above
+    (N(-8) = 6e-16), accumulated with a cumulative sum.
+    """
+    out = np.zeros(z.size)
+    above = np.zeros(z.size + 1)
+    for sl in _chunks(zsrc.size, int(16 * width / max(np.min(np.diff(z)), 1e-12)) + 2):
+        idx, valid, hi = _band(z, zsrc[sl], width)
+        above += np.bincount(hi, weights=weights[sl], minlength=z.size + 1)
+        if idx.size == 0:
+            continue
+        v = np.where(valid, ndtr((z[idx] - zsrc[sl, None]) / width), 0.0)
+        out += np.bincount(idx.ravel(), weights=(v * weights[sl, None]).ravel(), minlength=z.size)
+    return out + np.cumsum(above)[: z.size]
 
 
 def weight_stress(z, zp, weight, width):
@@ -142,12 +185,7 @@ def weight_stress(z, zp, weight, width):
     In a steady uniform flow the contact plus kinetic ``sigma_zz`` equals this exactly (the
     coarse-grained momentum balance, with ``weight = m_i |g_z|``); divide by the area.
     """
-    out = np.zeros(z.size)
-    step = max(1, _CHUNK // max(z.size, 1))
-    for start in range(0, zp.size, step):
-        sl = slice(start, start + step)
-        out += ndtr((zp[None, sl] - z[:, None]) / width) @ weight[sl]
-    return out
+    return float(np.sum(weight)) - _cdf_sums(z, zp, weight, width)
 
 
 def contact_stress(z, zi, force, branch_z, width):
@@ -156,7 +194,7 @@ def contact_stress(z, zi, force, branch_z, width):
     Each contact's branch runs from ``z_j = z_i - branch_z`` to ``z_i``; its share is
     ``f_a [N((z - z_j)/w) - N((z - z_i)/w)]`` (the exact line integral, see the module
     docstring). Endpoints at equal heights are merged first (every contact of particle i
-    shares z_i), so the cost is one normal CDF per distinct endpoint and height.
+    shares z_i), so the cost is one normal CDF per distinct endpoint and nearby height.
     """
     ends = np.concatenate([zi - branch_z, zi])
     # Round to 1e-9 length units so the two ends of a contact between particles i and j
@@ -165,12 +203,7 @@ def contact_stress(z, zi, force, branch_z, width):
     f = np.concatenate([force, -force])
     merged = np.zeros((keys.size, 3))
     np.add.at(merged, inverse, f)
-    out = np.zeros((z.size, 3))
-    step = max(1, _CHUNK // max(z.size, 1))
-    for start in range(0, keys.size, step):
-        sl = slice(start, start + step)
-        out += ndtr((z[:, None] - keys[None, sl]) / width) @ merged[sl]
-    return out
+    return np.column_stack([_cdf_sums(z, keys, merged[:, a], width) for a in range(3)])
 
 
 # --------------------------------------------------------------------------- public API
@@ -232,7 +265,8 @@ def coarse_grain(
         flowing solid volume fraction), ``volume_fixed``, ``phi`` (= volume_small / volume,
         NaN where volume < 1e-6), ``density`` (flowing particles) [m_s / d_s^3]; with
         velocities also ``velocity_x, velocity_y, velocity_z`` [sqrt(g d_s)],
-        ``temperature`` [g d_s], ``stress_zz_kinetic``, ``stress_xz_kinetic``; with contacts
+        ``temperature`` [g d_s], ``stress_zz_kinetic``, ``stress_xz_kinetic`` and the raw sums
+        ``momentum_{x,y,z}`` (sum m v W), ``momentum_flux_{xx,yy,zz,xz}`` (sum m v v W); with contacts
         ``stress_zz_contact``, ``stress_xz_contact``; and ``stress_zz``, ``stress_xz``
         (the sum of what is available) [m_s g / d_s^2].
     """
@@ -288,6 +322,11 @@ def coarse_grain(
         kin = [sums[:, 7 + a] - np.where(dense, p[a] ** 2 / safe, 0.0) for a in range(3)]
         kin_xz = sums[:, 10] - np.where(dense, p[0] * p[2] / safe, 0.0)
         data.update(velocity_x=u[0], velocity_y=u[1], velocity_z=u[2])
+        # the raw sums, so that a time average can take fluctuations about the time-averaged
+        # velocity (dem.time_average), not about each snapshot's own mean
+        data.update(momentum_x=p[0], momentum_y=p[1], momentum_z=p[2],
+                    momentum_flux_xx=sums[:, 7], momentum_flux_yy=sums[:, 8],
+                    momentum_flux_zz=sums[:, 9], momentum_flux_xz=sums[:, 10])
         data["temperature"] = np.where(dense, (kin[0] + kin[1] + kin[2]) / (3.0 * safe), np.nan)
         data["stress_zz_kinetic"] = kin[2]
         data["stress_xz_kinetic"] = kin_xz
@@ -345,6 +384,13 @@ _META = {
     "stress_zz_kinetic": ("m_s g / d_s^2", "kinetic normal stress"),
     "stress_xz_kinetic": ("m_s g / d_s^2", "kinetic shear stress"),
     "stress_zz_contact": ("m_s g / d_s^2", "contact normal stress"),
+    "momentum_x": ("m_s sqrt(g / d_s) / d_s^3", "momentum density sum m v_x W"),
+    "momentum_y": ("m_s sqrt(g / d_s) / d_s^3", "momentum density sum m v_y W"),
+    "momentum_z": ("m_s sqrt(g / d_s) / d_s^3", "momentum density sum m v_z W"),
+    "momentum_flux_xx": ("m_s g / d_s^2", "sum m v_x v_x W"),
+    "momentum_flux_yy": ("m_s g / d_s^2", "sum m v_y v_y W"),
+    "momentum_flux_zz": ("m_s g / d_s^2", "sum m v_z v_z W"),
+    "momentum_flux_xz": ("m_s g / d_s^2", "sum m v_x v_z W"),
     "stress_xz_contact": ("m_s g / d_s^2", "contact shear stress"),
 }
 

@@ -40,12 +40,6 @@ def _gravity(inclination_deg):
     return (math.sin(th), 0.0, -math.cos(th))
 
 
-def _contacts(snap):
-    if snap.contact_i.size == 0:
-        return None
-    return {"i": snap.contact_i, "force": snap.contact_force, "branch": snap.contact_branch}
-
-
 def default_grid(snapshots, dz=0.1, width=0.5):
     """A height grid covering every particle of every snapshot with 4 widths to spare [d_s]."""
     lo = min(float(np.min(s.positions[:, 2])) for s in snapshots) - 4 * width
@@ -86,9 +80,10 @@ def profiles_from_snapshots(snapshots, *, z=None, dz=0.1, width=0.5, stress="aut
     width : float, optional
         Standard deviation of the Gaussian (eq. 5) [d_s].
     stress : {"auto", "contacts", "weight"}
-        ``stress_zz`` from contacts plus kinetic stress (``"contacts"``), from the weight of
-        the material above (``"weight"``, exact in steady uniform flow), or contacts where a
-        snapshot has them and weight otherwise (``"auto"``).
+        ``stress_zz`` from contacts plus kinetic stress (``"contacts"``; a snapshot without
+        contacts has kinetic stress only), from the weight of the material above
+        (``"weight"``, exact in steady uniform flow), or ``"contacts"`` if any snapshot has
+        contacts and ``"weight"`` otherwise (a LAMMPS dump; ``"auto"``).
     attrs : dict, optional
         Extra global attributes (e.g. the scene's TOML text).
 
@@ -109,11 +104,13 @@ def profiles_from_snapshots(snapshots, *, z=None, dz=0.1, width=0.5, stress="aut
     if np.any(np.diff(t) <= 0):
         raise ValueError("snapshots: times must be strictly increasing")
     grid = default_grid(snapshots, dz, width) if z is None else np.asarray(z, dtype=float)
+    if stress == "auto":  # a code that reports contacts reports them all (maybe none)
+        stress = "contacts" if any(s.contact_i.size for s in snapshots) else "weight"
     frames, sources = [], set()
     for s in snapshots:
-        contacts = _contacts(s) if stress != "weight" else None
-        if stress == "contacts" and contacts is None:
-            raise ValueError(f"stress = 'contacts': the snapshot at t = {s.t:g} has no contacts")
+        contacts = None
+        if stress == "contacts":
+            contacts = {"i": s.contact_i, "force": s.contact_force, "branch": s.contact_branch}
         cg = coarse_grain(
             s.positions, s.diameters, s.small, area=s.box_length * s.box_width, z=grid,
             width=width, velocities=s.velocities, fixed=s.fixed, contacts=contacts,
@@ -271,15 +268,42 @@ def _ratio_phi(ds):
     return (ds["volume_small"] / vol.where(vol > 1e-6)).rename("phi")
 
 
+def _refresh(out):
+    """phi from mean volumes; velocity, kinetic stress, temperature about the mean velocity.
+
+    Averaging each snapshot's kinetic stress would take fluctuations about each snapshot's
+    own slab velocity and drop the momentum flux of the bed's breathing, which the balance
+    with the weight needs; from the averaged momentum sums it is exact.
+    """
+    out["phi"] = _ratio_phi(out)
+    if "momentum_flux_zz" not in out:
+        return out
+    rho = out["density"]
+    safe = rho.where(rho > 1e-6 * out.attrs.get("particle_density", 6 / np.pi))
+    p = {a: out[f"momentum_{a}"] for a in "xyz"}
+    for a in "xyz":
+        out[f"velocity_{a}"] = p[a] / safe
+    kin = {a: out[f"momentum_flux_{a}{a}"] - (p[a] ** 2 / safe).fillna(0.0) for a in "xyz"}
+    out["stress_zz_kinetic"] = kin["z"]
+    out["stress_xz_kinetic"] = out["momentum_flux_xz"] - (p["x"] * p["z"] / safe).fillna(0.0)
+    out["temperature"] = (kin["x"] + kin["y"] + kin["z"]) / (3.0 * safe)
+    if "stress_zz_contact" in out:
+        out["stress_zz"] = out["stress_zz_contact"] + out["stress_zz_kinetic"]
+        out["stress_xz"] = out["stress_xz_contact"] + out["stress_xz_kinetic"]
+    return out
+
+
 def time_average(ds, t_min=None, t_max=None):
     """Average a (t, z) profile set over ``t_min <= t <= t_max``; ``phi`` from mean volumes.
+
+    Velocities, kinetic stress and temperature are recomputed from the averaged momentum
+    sums, i.e. as fluctuations about the time-averaged velocity (Weinhart et al. 2012).
 
     Returns a Dataset over ``z`` (the ``com_*`` series are averaged too) with attrs
     ``t_min``, ``t_max``, ``n_times``.
     """
     sel = _window(ds, t_min, t_max)
-    out = sel.mean("t", keep_attrs=True)
-    out["phi"] = _ratio_phi(out)
+    out = _refresh(sel.mean("t", keep_attrs=True))
     out.attrs.update(t_min=float(sel.t[0]), t_max=float(sel.t[-1]), n_times=int(sel.sizes["t"]))
     return out
 
@@ -301,8 +325,7 @@ def block_average(ds, n_blocks, t_min=None, t_max=None):
     blocks = []
     for a, b in zip(edges[:-1], edges[1:]):
         blk = sel.isel(t=slice(a, b))
-        m = blk.mean("t", keep_attrs=True)
-        m["phi"] = _ratio_phi(m)
+        m = _refresh(blk.mean("t", keep_attrs=True))
         m = m.assign_coords(t_block=float(blk.t.mean()))
         blocks.append(m)
     return xr.concat(blocks, dim="block", combine_attrs="override")

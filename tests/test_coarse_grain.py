@@ -122,9 +122,9 @@ def test_contact_stress_matches_brute_force_line_integral():
     force = rng.normal(0, 1, (m, 3))
     z = np.linspace(-2, 12, 57)
     fast = contact_stress(z, zi, force, branch[:, 2], w)
-    s = (np.arange(4000) + 0.5) / 4000  # midpoint rule along each branch
+    s = (np.arange(1000) + 0.5) / 1000  # midpoint rule along each branch
     along = zi[None, :] - branch[None, :, 2] + s[:, None] * branch[None, :, 2]  # (ns, m)
-    kern = gaussian_1d(z[:, None, None] - along[None], w).mean(axis=1)  # (nz, m)
+    kern = np.array([gaussian_1d(zk - along, w).mean(axis=0) for zk in z])  # (nz, m)
     brute = (kern * branch[:, 2]) @ force
     assert np.allclose(fast, brute, atol=1e-6 * np.abs(brute).max())
 

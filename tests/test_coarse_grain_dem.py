@@ -1,0 +1,63 @@
+"""End to end on a small DEM run: profiles(run_dir), lithostatic stress in flow, the CLI."""
+
+import json
+
+import numpy as np
+import pytest
+from scipy.integrate import trapezoid
+
+import dem
+from compare.bounds import flow_bounds
+from compare.cli import main
+from dem.profiles import time_average
+
+T_END = 30.0
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    """A 10 x 5 d_s chute, ratio 1.5, 300 small particles, the as-run law, 25 degrees."""
+    path = tmp_path_factory.mktemp("tinyflow") / "run"
+    scene = dem.Scene.tiny(1.5, 300, t_end=T_END).replace(
+        seed=1, time={"dt_over_tc": 0.02, "t_end": T_END, "output_interval": 0.2,
+                      "checkpoint_interval": T_END})
+    dem.simulate(scene, path, progress=False, threads=1)
+    return path
+
+
+def test_steady_flow_stress_is_lithostatic(run_dir):
+    prof = dem.profiles(run_dir)
+    assert (run_dir / "profiles.nc").exists()
+    assert prof.attrs["stress_source"] == "kinetic+contact"
+    assert prof.attrs["size_ratio"] == pytest.approx(1.5)
+    avg = time_average(prof, 12.0, T_END)
+    z, rho = avg.z.values, avg.density.values
+    weight = np.cos(np.radians(25.0)) * np.array([trapezoid(rho[k:], z[k:]) for k in range(z.size)])
+    bd = flow_bounds(avg)
+    sig = avg.stress_zz.values
+    inside = (sig > 0.2 * sig.max()) & (z > float(bd.b) + 0.5)
+    assert inside.sum() > 30
+    assert np.allclose(sig[inside], weight[inside], rtol=0.02)
+    assert float(avg.velocity_x.max()) > 0.5  # it flows
+    # in steady flow the shear stress carries the down-slope weight: -sxz / szz = tan(theta)
+    ratio = -avg.stress_xz.values[inside] / sig[inside]
+    assert np.median(ratio) == pytest.approx(np.tan(np.radians(25.0)), rel=0.05)
+    # the coarse-grained volume integrates to the flowing particles' volume
+    snap = dem.read_snapshots(run_dir)[-1]
+    vol = np.pi / 6 * np.sum(snap.diameters[~snap.fixed] ** 3)
+    area = snap.box_length * snap.box_width
+    assert trapezoid(prof.volume.isel(t=-1), z) * area == pytest.approx(vol, rel=1e-6)
+
+
+def test_cli_profiles_and_fit(run_dir, capsys):
+    assert main(["profiles", str(run_dir)]) == 0
+    out = capsys.readouterr().out
+    assert "free surface s_f" in out
+    assert (run_dir / "figures" / "fig3_com.png").exists()
+    assert (run_dir / "figures" / "fig5_volume_fractions.png").exists()
+    assert main(["fit", str(run_dir), "--window", "12", str(T_END)]) == 0
+    out = capsys.readouterr().out
+    assert "zhat_f (full depth): P_s =" in out and "95% [" in out
+    rec = json.loads((run_dir / "fit.json").read_text())
+    assert rec["f"]["ci95"][0] <= rec["f"]["peclet"] <= rec["f"]["ci95"][1]
+    assert (run_dir / "figures" / "fig4_profiles.png").exists()
