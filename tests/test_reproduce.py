@@ -1,0 +1,191 @@
+"""compare.reproduce from synthetic profiles: steady runs fitted, unsteady ones flagged, eq. (13),
+every figure path, and the results tables."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+import xarray as xr
+from scipy.special import erf
+
+from compare import reproduce as R
+from compare.figures import fig3_com, fig4_profiles, fig6_peclet
+from compare.presets import Preset, get_preset
+from continuum import steady_profile
+
+DEPTH = 10.0
+
+
+def synthetic_profiles(ratio, peclet, *, phi0=0.5, nt=64, t_end=320.0, drift=0.0, seed=0):
+    """(t, z) profiles of a flow on 0 <= z <= 10 whose phi is eq. (7) plus noise.
+
+    Volume fraction 0.58 with smooth edges, density = volume fraction * 6/pi, stress_zz the
+    weight above; the centres of mass relax to their steady heights by t ~ 40 (plus
+    ``drift`` per unit time, and noise).
+    """
+    rng = np.random.default_rng(seed)
+    z = np.round(np.arange(-3.0, DEPTH + 4.0, 0.1), 10)
+    t = np.linspace(0.0, t_end, nt)
+    edge = 0.5 * (1 + erf(z / 0.5)) * 0.5 * (1 - erf((z - DEPTH) / 0.5))
+    zhat = np.clip(z / DEPTH, 0, 1)
+    phi = steady_profile(zhat, phi0, peclet)
+    vol = 0.58 * edge
+    dens = vol * 6 / np.pi
+    dz = 0.1
+    stress = np.cos(np.radians(25)) * np.cumsum(dens[::-1])[::-1] * dz
+    noise = lambda: 1 + 0.01 * rng.standard_normal((nt, z.size))  # noqa: E731
+    relax = np.exp(-t / 10.0)
+    ds = xr.Dataset(
+        {"volume_small": (("t", "z"), (vol * phi)[None] * noise()),
+         "volume_large": (("t", "z"), (vol * (1 - phi))[None] * noise()),
+         "density": (("t", "z"), dens[None] * noise()),
+         "stress_zz": (("t", "z"), stress[None] * noise()),
+         "com_small": ("t", 3.0 + 1.0 * relax + drift * t + 0.02 * rng.standard_normal(nt)),
+         "com_large": ("t", 7.0 - 1.0 * relax - drift * t + 0.02 * rng.standard_normal(nt)),
+         "com_all": ("t", 5.0 + 0.02 * rng.standard_normal(nt))},
+        coords={"t": t, "z": z},
+        attrs={"size_ratio": float(ratio), "width": 0.5, "dz": dz},
+    )
+    ds["volume"] = ds.volume_small + ds.volume_large
+    ds["phi"] = ds.volume_small / ds.volume.where(ds.volume > 1e-6)
+    return ds
+
+
+@pytest.fixture(scope="module")
+def preset():
+    return get_preset("quick").replace(ratios=(1.1, 1.5, 2.0), snapshot_ratios=(1.1, 2.0),
+                                       com_ratios=(1.1, 1.4, 2.0), fractions_ratio=1.6)
+
+
+def saturation(r, p_max=7.35, k=5.21):
+    return p_max * (1 - np.exp(-k * (np.asarray(r) - 1)))
+
+
+@pytest.fixture(scope="module")
+def analyses(preset):
+    out = {}
+    for i, r in enumerate((1.1, 1.5, 2.0)):
+        out[r] = R.analyse_profiles(synthetic_profiles(r, float(saturation(r)), seed=i), preset, name=f"ratio{r}")
+    return out
+
+
+def test_steady_run_is_fitted(analyses):
+    a = analyses[2.0]
+    row = a.row
+    assert row["status"] == "ok" and row["steady"] and row["fitted"]
+    assert row["peclet"] == pytest.approx(float(saturation(2.0)), rel=0.15)
+    assert row["peclet_ci_low"] <= row["peclet"] <= row["peclet_ci_high"]
+    assert np.isfinite(row["peclet_dense"]) and row["phi0"] == pytest.approx(0.5, abs=0.05)
+    assert 0 < row["steady_time"] < 320 and row["window_end"] == pytest.approx(320)
+    assert row["base"] == pytest.approx(0.0, abs=0.5) and row["surface"] == pytest.approx(DEPTH, abs=0.7)
+    assert row["base"] < row["dense_surface"] <= row["surface"]
+
+
+def test_unsteady_run_is_flagged_not_fitted(preset):
+    ds = synthetic_profiles(1.3, 4.0, drift=0.01)  # the centres of mass keep moving
+    a = R.analyse_profiles(ds, preset)
+    assert a.row["status"] == "not steady" and not a.row["steady"] and not a.row["fitted"]
+    assert math.isnan(a.row["peclet"]) and math.isnan(a.row["steady_time"])
+    assert "not steady" in a.row["note"]
+    assert np.isfinite(a.row["base"]) and np.isfinite(a.row["surface"])  # bounds still reported
+    forced = R.analyse_profiles(ds, preset, fit_unsteady=True)
+    assert forced.row["status"] == "not steady, fitted" and np.isfinite(forced.row["peclet"])
+    assert not forced.row["steady"]
+    assert R.fit_saturation_rows([forced.row] * 3)["n_ratios"] == 0  # never in eq. (13)
+
+
+def test_too_short_a_run_cannot_be_judged(preset):
+    a = R.analyse_profiles(synthetic_profiles(1.5, 5.0, nt=10), preset)
+    assert a.row["status"] == "not steady" and "cannot judge" in a.row["note"]
+
+
+def test_fixed_window_before_steady_is_flagged(preset):
+    ds = synthetic_profiles(1.5, 5.0)
+    a = R.analyse_profiles(ds, preset.replace(window=(0.0, 320.0)))
+    assert not a.row["steady"] and a.row["window_start"] == 0.0
+
+
+def test_saturation_fit_recovers_eq13():
+    r = np.round(np.arange(1.1, 2.01, 0.1), 1)
+    rows = []
+    for x in r:
+        row = R._empty_row(x)
+        p = float(saturation(x))
+        row.update(steady=True, peclet=p, peclet_ci_low=p - 0.3, peclet_ci_high=p + 0.3)
+        rows.append(row)
+    sat = R.fit_saturation_rows(rows)
+    assert sat["P_max"] == pytest.approx(7.35, rel=1e-3) and sat["k"] == pytest.approx(5.21, rel=1e-3)
+    assert sat["P_max_ci95"][0] <= 7.35 <= sat["P_max_ci95"][1] and sat["weighted"]
+    assert "need 3" in R.fit_saturation_rows(rows[:2])["note"]
+
+
+def test_every_figure_from_synthetic_analyses(tmp_path, analyses, preset, monkeypatch):
+    drawn = {}
+    for mod in (fig3_com, fig4_profiles, fig6_peclet):
+        orig = mod.plot
+
+        def wrapper(*a, _orig=orig, _name=mod.NAME, **k):
+            fig = _orig(*a, **k)
+            drawn[_name] = (fig, a, k)
+            return fig
+        monkeypatch.setattr(mod, "plot", wrapper)
+    rows = [a.row for a in analyses.values()]
+    sat = R.fit_saturation_rows(rows)
+    status = R.write_figures(analyses, preset, tmp_path, saturation=sat, render=False, echo=lambda s: None)
+    assert status["fig2_snapshots"].startswith("skipped")
+    for name in ("fig3_com", "fig4_profiles", "fig5_volume_fractions", "fig6_peclet"):
+        assert status[name] == "ok", status
+        assert (tmp_path / f"{name}.png").stat().st_size > 0 and (tmp_path / f"{name}.pdf").exists()
+    fig, args, _ = drawn["fig3_com"]
+    assert sorted(args[0]) == [1.1, 1.5, 2.0]  # 1.4 falls back to the nearest run, 1.5
+    assert len(fig.axes) >= 3 and all(len(ax.lines) >= 3 for ax in fig.axes[:3])
+    fig, args, _ = drawn["fig4_profiles"]
+    assert sorted(args[0]) == [1.1, 1.5, 2.0]
+    assert sum(ax.get_visible() for ax in fig.axes) == 3
+    fig, args, kw = drawn["fig6_peclet"]
+    np.testing.assert_allclose(args[0]["size_ratio"], [1.1, 1.5, 2.0])
+    assert kw["fit"] == (sat["P_max"], sat["k"])
+    labels = [ln.get_label() for ln in fig.axes[0].lines]
+    assert any(lab.startswith("eq. (13)") for lab in labels) and any(lab.startswith("paper") for lab in labels)
+
+
+def test_figures_skip_without_fitted_runs(tmp_path, preset):
+    row = R._empty_row(1.5)
+    status = R.write_figures({1.5: R.RunAnalysis(row=row)}, preset, tmp_path, render=True,
+                             echo=lambda s: None)
+    assert all(v.startswith("skipped") for v in status.values()), status
+
+
+def test_results_table_and_json(tmp_path, analyses):
+    rows = [a.row for a in analyses.values()]
+    frame = R.write_table(rows, tmp_path / "results.csv")
+    import pandas as pd
+
+    back = pd.read_csv(tmp_path / "results.csv")
+    assert tuple(back.columns[:10]) == R.RESULT_COLUMNS
+    assert len(back) == 3 and list(back.size_ratio) == [1.1, 1.5, 2.0]
+    assert list(frame.columns) == list(back.columns)
+    R._write_json({"a": math.nan, "b": np.float64(2.0), "c": np.array([1, 2]), "d": np.bool_(True)},
+                  tmp_path / "x.json")
+    assert json.loads((tmp_path / "x.json").read_text()) == {"a": None, "b": 2.0, "c": [1, 2], "d": True}
+    lead = R.write_table([{**rows[0], "contact.mu": 0.3}], tmp_path / "s.csv", leading=("contact.mu", "size_ratio"))
+    assert list(lead.columns[:3]) == ["contact.mu", "size_ratio", "peclet"]
+
+
+def test_presets():
+    q = get_preset("quick")
+    assert q.provisional and q.ratios == (1.1, 1.2, 1.3, 1.4, 1.5, 1.6, 1.7, 1.8, 1.9, 2.0)
+    names = list(q.scenes())
+    assert names[0] == "ratio1.1" and names[-1] == "ratio2.0"
+    assert q.scene(1.3).particles.size_ratio == 1.3 and q.scene(1.3).box == q.base.box
+    for name in ("paper", "paper-as-run"):
+        p = get_preset(name)
+        assert p.base.box.length == pytest.approx(83.333, abs=0.01) and p.base.particles.n_small == 5000
+    assert get_preset("paper").base.contact.t_c == 0.005
+    assert get_preset("paper_as_run").base.contact.mu == 0.8
+    with pytest.raises(ValueError, match="preset = 'fast'"):
+        get_preset("fast")
+    with pytest.raises(ValueError, match="particles.size_ratio"):
+        Preset("bad", q.base, ratios=(5.0,))
+    assert json.dumps(R._jsonable(q.to_dict()))
