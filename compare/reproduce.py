@@ -428,7 +428,7 @@ class _Progress:
 
             total = sum(s.time.t_end for _, s in self.runs)
             self.bar = tqdm(total=round(total, 3), unit="t", desc="simulate", file=sys.stderr,
-                            bar_format="{desc}: {percentage:3.0f}%|{bar}| t = {n:.0f}/{total:.0f} "
+                            bar_format="{desc}: {percentage:3.0f}%|{bar}| t = {n:.4g}/{total:.4g} "
                                        "[{elapsed}<{remaining}{postfix}]")
             self._update()
             self._thread = threading.Thread(target=self._loop, daemon=True)
