@@ -219,7 +219,7 @@ def parse_spec(data: dict, *, preset=None, default_out="sweep") -> SweepSpec:
         if not isinstance(vals, list) or not vals:
             raise ValueError(f"sweep.{key} = {vals!r}: must be a non-empty list of values "
                              "(a single fixed value goes under [scene])")
-        if len({repr(v) for v in vals}) != len(vals):
+        if mode == "grid" and len({repr(v) for v in vals}) != len(vals):
             raise ValueError(f"sweep.{key} = {vals!r}: values must be distinct")
         for v in vals:  # each value on its own, so the error names this key
             try:
@@ -237,6 +237,11 @@ def parse_spec(data: dict, *, preset=None, default_out="sweep") -> SweepSpec:
     else:
         combos = list(itertools.product(*values.values()))
     points = tuple(dict(zip(fields_, c)) for c in combos)
+    seen = {}
+    for i, c in enumerate(combos):
+        if repr(c) in seen:
+            raise ValueError(f"sweep: points {seen[repr(c)]} and {i} are the same ({dict(zip(fields_, c))})")
+        seen[repr(c)] = i
     short = {f: f.split(".")[-1] for f in fields_}
     names = []
     for i, p in enumerate(points):

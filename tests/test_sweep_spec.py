@@ -1,0 +1,120 @@
+"""SWEEP.toml: any Scene field over a list or grid; bad keys refused naming the key; a tiny
+sweep end to end (results.csv with the swept columns first)."""
+
+import json
+import os
+
+import pandas as pd
+import pytest
+
+import dem
+from compare.cli import main
+from compare.presets import Preset
+from compare.sweep_spec import load_spec, parse_spec, resolve_field
+
+GRID = """
+preset = "quick"
+mode = "grid"
+
+[sweep]
+size_ratio = [1.5, 2.0]
+contact.mu = [0.3, 0.5]
+
+[scene]
+time.t_end = 100.0
+"""
+
+
+def test_grid_over_two_fields():
+    spec = load_spec(GRID)
+    assert spec.fields == ("particles.size_ratio", "contact.mu") and spec.mode == "grid"
+    assert [tuple(p.values()) for p in spec.points] == [(1.5, 0.3), (1.5, 0.5), (2.0, 0.3), (2.0, 0.5)]
+    scenes = spec.scenes()
+    assert list(scenes) == list(spec.names) and len(set(spec.names)) == 4
+    s = list(scenes.values())[1]
+    assert s.particles.size_ratio == 1.5 and s.contact.mu == 0.5 and s.time.t_end == 100.0
+    assert s.box == spec.preset.base.box  # the rest is the quick preset's
+    assert spec.names[1] == "p001_size_ratio1.5_mu0.5"
+
+
+def test_zip_bare_names_quoted_keys_and_mode_inside_sweep():
+    spec = load_spec('[sweep]\nmode = "zip"\ninclination = [22, 24, 26]\n"start.kind" = ["mixed", "segregated", "mixed"]\nseed = [1, 2, 3]\n')
+    assert spec.mode == "zip" and spec.fields == ("box.inclination", "start.kind", "seed")
+    scenes = list(spec.scenes().values())
+    assert [s.box.inclination for s in scenes] == [22, 24, 26]
+    assert [s.start.kind for s in scenes] == ["mixed", "segregated", "mixed"] and scenes[2].seed == 3
+
+
+def test_base_preset_selectable():
+    spec = load_spec(GRID, preset="paper")
+    assert spec.preset.name == "paper" and list(spec.scenes().values())[0].particles.n_small == 5000
+    assert parse_spec({"preset": "paper-as-run", "sweep": {"mu": [0.4]}}).preset.base.contact.t_c > 0.02
+
+
+@pytest.mark.parametrize("text, key", [
+    ("[sweep]\ncontact.muu = [0.3]", "sweep.contact.muu"),
+    ("[sweep]\ncontakt.mu = [0.3]", "sweep.contakt.mu"),
+    ("[sweep]\nkind = ['mixed']", "sweep.kind"),           # base.kind or start.kind
+    ("[sweep]\nfoo = [1]", "sweep.foo"),
+    ("[sweep]\nsize_ratio = 1.5", "sweep.size_ratio"),      # not a list
+    ("[sweep]\nsize_ratio = []", "sweep.size_ratio"),
+    ("[sweep]\nsize_ratio = [1.5, 1.5]", "sweep.size_ratio"),
+    ("[sweep]\ncontact.mu = [0.3, -1.0]", "sweep.contact.mu"),
+    ("[sweep]\nsize_ratio = [9.0]", "sweep.size_ratio"),
+    ("[sweep]\nmu = [0.3]\n[scene]\nbox.lenght = 20.0", "scene.box.lenght"),
+    ("[sweep]\nmu = [0.3]\n[scene]\ncontact.mu = 0.4", "sweep.mu"),  # swept and fixed
+    ("[sweep]\nmu = [0.3]\n[analysis]\nwidht = 0.5", "analysis.widht"),
+    ("mode = 'cube'\n[sweep]\nmu = [0.3]", "mode"),
+    ("preset = 'fast'\n[sweep]\nmu = [0.3]", "preset"),
+    ("output = 'x'\n[sweep]\nmu = [0.3]", "output"),
+    ("[scene]\nseed = 2", "sweep"),                          # nothing swept
+    ("mode = 'zip'\n[sweep]\nmu = [0.3, 0.4]\nseed = [1]", "zip"),
+    ("[sweep]\nsize_ratio = [2.2]\n[scene]\nbox.length = 4.3", "box.length"),  # too short a box for 2.2
+    ("[sweep\nmu = [0.3]", "sweep file"),
+])
+def test_bad_specs_name_the_key(text, key):
+    with pytest.raises(ValueError) as err:
+        load_spec(text)
+    assert key in str(err.value)
+
+
+def test_resolve_field():
+    assert resolve_field("size_ratio") == "particles.size_ratio"
+    assert resolve_field("contact.r_c") == "contact.r_c" and resolve_field("seed") == "seed"
+    with pytest.raises(ValueError, match="base.kind, start.kind"):
+        resolve_field("kind")
+
+
+def test_file_and_cli_dry_run(tmp_path, capsys, monkeypatch):
+    path = tmp_path / "mu.toml"
+    path.write_text(GRID)
+    spec = load_spec(path)
+    assert spec.out == "sweep-mu"
+    assert main(["sweep", str(path), "--dry-run"]) == 0
+    out = capsys.readouterr().out
+    assert "4 runs (grid)" in out and "contact.mu=0.5" in out
+    path.write_text("[sweep]\ncontact.muu = [0.3]\n")
+    assert main(["sweep", str(path)]) == 2
+    assert "sweep.contact.muu" in capsys.readouterr().err
+    assert main(["sweep", str(tmp_path / "missing.toml")]) == 2
+
+
+def test_tiny_sweep_end_to_end(tmp_path):
+    from distributed import LocalCluster
+
+    from compare.reproduce import sweep
+
+    base = dem.Scene.tiny(1.5, n_small=40, t_end=0.04, time={"output_interval": 0.01, "checkpoint_interval": 0.04})
+    tiny = Preset("tiny", base, ratios=(1.5,), steady={"n_blocks": 4, "min_tail": 0.5}, n_blocks=1)
+    spec = parse_spec({"sweep": {"contact": {"mu": [0.3, 0.5]}}, "scene": {"seed": 3}}, preset=tiny)
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
+        rep = sweep(spec, tmp_path, scheduler=cluster.scheduler_address, progress=False, echo=lambda s: None)
+    table = pd.read_csv(tmp_path / "results.csv")
+    assert list(table.columns[:3]) == ["contact.mu", "size_ratio", "peclet"]
+    assert list(table["contact.mu"]) == [0.3, 0.5] and len(rep.runs) == 2 and all(r.ok for r in rep.runs)
+    assert all(not s for s in table.steady)  # 0.04 time units: flagged, never fitted quietly
+    record = json.loads((tmp_path / "results.json").read_text())
+    assert record["sweep"]["sweep"] == {"contact.mu": [0.3, 0.5]}
+    assert [r["scene"]["contact"]["mu"] for r in record["runs"]] == [0.3, 0.5]
+    assert all(r["scene"]["seed"] == 3 for r in record["runs"])
+    assert all(os.path.exists(os.path.join(r.run_dir, "profiles.nc")) for r in rep.runs)
