@@ -221,7 +221,8 @@ def profiles(run_dir, *, z=None, dz=0.1, width=0.5, stress="auto", t_min=-np.inf
         Write ``profiles.nc`` into the run directory.
     recompute : bool
         Ignore an existing ``profiles.nc``. Otherwise it is reused when it was made with the
-        same width, dz, time range and number of snapshots.
+        same width, dz and stress option and its times are the first snapshots' times; only
+        snapshots added since (a run that went on) are coarse-grained, on the saved grid.
     lammps : dict, optional
         Keywords for :func:`dem.read_lammps_dump` (``length``, ``g``, ``dt``, ...).
 
@@ -232,16 +233,30 @@ def profiles(run_dir, *, z=None, dz=0.1, width=0.5, stress="auto", t_min=-np.inf
     """
     snaps, attrs = read_run(run_dir, t_min=t_min, t_max=t_max, lammps=lammps)
     path = os.path.join(os.fspath(run_dir), PROFILES_FILE)
+    times = np.array([s.t for s in snaps])
+    ds = None
     if not recompute and z is None and os.path.exists(path):
-        with xr.open_dataset(path) as old:
-            ok = (old.attrs.get("segcal_profiles_version") == _VERSION
-                  and old.attrs.get("width") == width and old.attrs.get("dz") == dz
-                  and old.attrs.get("n_snapshots") == len(snaps)
-                  and old.sizes.get("t") == len(snaps)
-                  and np.allclose(old.t.values, [s.t for s in snaps]))
-            if ok:
-                return old.load()
-    ds = profiles_from_snapshots(snaps, z=z, dz=dz, width=width, stress=stress, attrs=attrs)
+        with xr.open_dataset(path, engine="h5netcdf") as old:
+            same = (old.attrs.get("segcal_profiles_version") == _VERSION
+                    and old.attrs.get("width") == width and old.attrs.get("dz") == dz
+                    and old.attrs.get("stress_option", "auto") == stress)
+            n_old = old.sizes.get("t", 0)
+            if same and n_old <= len(snaps) and np.allclose(old.t.values, times[:n_old]):
+                if n_old == len(snaps):
+                    return old.load()
+                # a run that went on: coarse-grain only the new snapshots, on the old grid
+                new = snaps[n_old:]
+                grid = old.z.values
+                need = default_grid(new, dz, width)
+                if need[0] >= grid[0] - 1e-9 and need[-1] <= grid[-1] + 1e-9:
+                    extra = profiles_from_snapshots(new, z=grid, dz=dz, width=width,
+                                                    stress=stress, attrs=attrs)
+                    ds = xr.concat([old.load(), extra], dim="t", data_vars="all",
+                                   combine_attrs="override")
+                    ds.attrs["n_snapshots"] = len(snaps)
+    if ds is None:
+        ds = profiles_from_snapshots(snaps, z=z, dz=dz, width=width, stress=stress, attrs=attrs)
+    ds.attrs["stress_option"] = stress
     if save:
         tmp = path + ".tmp"
         ds.to_netcdf(tmp, engine="h5netcdf")

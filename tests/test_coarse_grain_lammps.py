@@ -108,3 +108,18 @@ def test_glob_and_bad_dumps(tmp_path):
         read_lammps_dump(tmp_path / "a.dump.0", length=-1.0)
     with pytest.raises(ValueError, match="not a directory"):
         profiles(tmp_path / "missing")
+
+
+def test_a_run_that_went_on_is_extended_not_recomputed(tmp_path):
+    snaps = [make_snapshot(k % 2, t=float(k), step=k) for k in range(4)]  # within one grid
+    d = tmp_path / "run"
+    for k, s in enumerate(snaps[:2]):
+        write_snapshot(str(d / "snapshots" / f"snap_{k:06d}.h5"), s)
+    first = profiles(d, stress="weight")
+    for k, s in enumerate(snaps[2:], start=2):
+        write_snapshot(str(d / "snapshots" / f"snap_{k:06d}.h5"), s)
+    grown = profiles(d, stress="weight")
+    fresh = profiles_from_snapshots(snaps, z=first.z.values, stress="weight")
+    assert grown.sizes["t"] == 4 and np.array_equal(grown.z, first.z)
+    assert np.allclose(grown.phi, fresh.phi, equal_nan=True)
+    assert np.allclose(grown.stress_zz, fresh.stress_zz)
