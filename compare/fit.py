@@ -429,7 +429,9 @@ def fit_profiles(profiles, *, window=None, n_blocks=5, kappa=0.01, require_stead
     dict
         ``steady`` (SteadyState or None), ``window``, ``average`` (Dataset over z),
         ``bounds`` (Dataset: b, s_f, s_d, ...), ``f`` and ``d`` (:class:`PecletFit` for
-        zhat_f and zhat_d; ``d`` is None when s_d is undefined), ``size_ratio``.
+        zhat_f and zhat_d; ``d`` is None when s_d is undefined), ``f_hac`` and ``d_hac``
+        (the mean profile fitted with ``method="hac"``: its interval also counts the
+        systematic misfit of eq. (7) as correlated error), ``size_ratio``.
     """
     from compare.bounds import flow_bounds, scale
     from compare.steady import steady_state
@@ -464,8 +466,12 @@ def fit_profiles(profiles, *, window=None, n_blocks=5, kappa=0.01, require_stead
             phi = scale(blocks, float(bounds.b), top).phi.transpose("block", "z").values
         else:
             phi = sc.phi.values
-        out[key] = fit_peclet(zhat, phi, correlation_length=sc.attrs.get("correlation_length"),
-                              scaling=key)
+        ell = sc.attrs.get("correlation_length")
+        out[key] = fit_peclet(zhat, phi, correlation_length=ell, scaling=key)
+        # the same mean profile, interval from its correlated residuals (misfit included)
+        out[key + "_hac"] = (fit_peclet(zhat, sc.phi.values, correlation_length=ell,
+                                        method="hac", scaling=key)
+                             if blocks is not None else out[key])
     return out
 
 
@@ -513,10 +519,15 @@ def fit_command(run_dir, *, window=None, n_blocks=5, kappa=0.01, width=0.5, dz=0
             echo(f"{name}: no fit (s_d undefined)")
             continue
         echo(f"{name}: {_ci_text(fit)}")
+        hac = res.get(key + "_hac")
+        if hac is not None and hac is not fit:
+            echo(f"    with the misfit as correlated error: 95% [{hac.ci95[0]:.3f}, {hac.ci95[1]:.3f}] "
+                 f"(n_eff = {hac.n_eff:.1f})")
         record[key] = {"peclet": fit.peclet, "ci95": list(fit.ci95), "stderr": fit.stderr,
                        "ci95_iid": list(fit.ci95_iid), "phi0": fit.phi0, "method": fit.method,
                        "n_eff": fit.n_eff,
-                       "block_peclets": None if fit.block_peclets is None else fit.block_peclets.tolist()}
+                       "block_peclets": None if fit.block_peclets is None else fit.block_peclets.tolist(),
+                       "ci95_hac": list(res[key + "_hac"].ci95) if res.get(key + "_hac") else None}
     fdir = out_dir if out_dir is not None else os.path.join(os.fspath(run_dir), "figures")
     os.makedirs(fdir, exist_ok=True)
     with open(os.path.join(os.fspath(run_dir), "fit.json"), "w") as f:
