@@ -607,6 +607,9 @@ def main(argv=None):
         log(f"[{k:3d}/{len(runs)} {time.perf_counter() - start:6.0f} s] "
             + " ".join(f"{_cell(row, n, f)}" for n, f, _ in COLUMNS))
 
+    if not rows:
+        log("no runs")
+        return rows, [], checks
     table = format_table(rows)
     ratios = matched_ratios(rows)
     log(f"\nTable (errors: tr_* at t = 0.3/S_r vs the nz = {REF_NZ} reference (group D: 9600) "
