@@ -1,0 +1,84 @@
+"""compare.reproduce end to end on tiny real DEM scenes: run, analyse, Fig. 2 from the run
+directories, results.csv/json; an interrupted reproduce finishes the rest without redoing
+the finished run, and continues the unfinished one from its checkpoint."""
+
+import json
+import os
+
+import pandas as pd
+import pytest
+
+import dem
+from compare import reproduce as R
+from compare.presets import Preset
+
+
+@pytest.fixture(scope="module")
+def scheduler():
+    from distributed import LocalCluster
+
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
+        yield cluster.scheduler_address
+
+
+@pytest.fixture(scope="module")
+def tiny_preset():
+    base = dem.Scene.tiny(2.0, n_small=40, t_end=0.16,
+                          time={"output_interval": 0.01, "checkpoint_interval": 0.04})
+    return Preset("tiny", base, ratios=(1.5, 2.0), provisional=True, steady={"n_blocks": 4, "min_tail": 0.5},
+                  n_blocks=1, snapshot_ratios=(1.5, 2.0), snapshot_times=(0.16,),
+                  render_size=(240, 160))
+
+
+def _flaky_task(scene, run_dir, threads, *, flag):
+    """Simulate; the ratio-2 run stops half-way and raises while ``flag`` does not exist yet."""
+    if scene.particles.size_ratio == 2.0 and not os.path.exists(flag):
+        open(flag, "w").close()
+        dem.simulate(scene, run_dir, t_end=scene.time.t_end / 2, progress=False, threads=threads)
+        raise RuntimeError("interrupted")
+    return R.run_task(scene, run_dir, threads)  # the default task: simulate, then profiles.nc
+
+
+def _log(run_dir):
+    with open(os.path.join(run_dir, "log.txt")) as f:
+        return f.read()
+
+
+def test_interrupted_reproduce_resumes(tmp_path, tiny_preset, scheduler):
+    import functools
+
+    task = functools.partial(_flaky_task, flag=str(tmp_path / "interrupted-once"))
+    lines = []
+    first = R.reproduce(tiny_preset, tmp_path / "out", task=task, scheduler=scheduler, progress=True,
+                        fit_unsteady=True, echo=lines.append)
+    a, b = first.runs
+    assert a.ok and not b.ok and "interrupted" in b.error
+    assert [r["status"] for r in first.rows][1] == "run failed"
+    assert any("ratio2.0 FAILED" in s for s in lines)
+    # the tables are written even so, one row per ratio, the failure flagged
+    table = pd.read_csv(tmp_path / "out" / "results.csv")
+    assert list(table.size_ratio) == [1.5, 2.0] and table.status[1] == "run failed"
+    assert tuple(table.columns[:10]) == R.RESULT_COLUMNS
+    assert (tmp_path / "out" / "fig2_snapshots.png").exists()  # rendered from the run directory
+    assert first.figures["fig2_snapshots"] == "ok"
+    log_a = _log(a.run_dir)
+
+    second = R.reproduce(tiny_preset, tmp_path / "out", task=task, scheduler=scheduler, progress=False,
+                         fit_unsteady=True, render=False, echo=lines.append)
+    a2, b2 = second.runs
+    assert a2.reused and a2.ok and _log(a2.run_dir) == log_a  # not run again
+    assert b2.ok and not b2.reused
+    log_b = _log(b2.run_dir)
+    assert log_b.count("start:") == 1 and "resume at step" in log_b  # continued from its checkpoint
+    assert dem.open_run(b2.run_dir).times[-1] == pytest.approx(0.16, abs=1e-3)
+    record = json.loads((tmp_path / "out" / "results.json").read_text())
+    assert record["preset"] == "tiny" and record["provisional"] is True
+    assert [r["scene"]["particles"]["size_ratio"] for r in record["runs"]] == [1.5, 2.0]
+    assert dem.Scene.from_dict(record["runs"][1]["scene"]) == tiny_preset.scene(2.0)
+    assert {"P_max", "k", "P_max_ci95", "k_ci95", "saturation"} <= set(record)
+    # a row is "ok" only when steady; anything else is flagged, never fitted quietly
+    for r in second.rows:
+        assert (r["status"] == "ok") == bool(r["steady"]) or r["status"] == "analysis failed"
+        assert r["status"] in ("ok", "not steady", "not steady, fitted", "analysis failed")
+    assert all(os.path.exists(os.path.join(r.run_dir, "profiles.nc")) for r in second.runs)
+    assert second.figures["fig2_snapshots"].startswith("skipped")
