@@ -68,14 +68,13 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
-import scipy.sparse as sparse
-from scipy.integrate import solve_ivp
 
 ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 from continuum import solve, steady_profile  # noqa: E402
+from continuum.mol import integrate  # noqa: E402
 from continuum.solve import resolve_scheme  # noqa: E402
 
 PHI0 = 0.5
@@ -98,54 +97,12 @@ def t_end(S_r: float, D_r: float = D_R) -> float:
 # ----------------------------------------------------------------------------- the peer
 
 
-def _faces(u, S_r, D_r, dz, flux):
-    """Upward flux J through the interior faces and its derivatives by the cells above / below.
-
-    Small particles fall: the downward segregation flux is S m (1 - m), m the face mean
-    (central), or S phi_above (1 - phi_below) (upwind: each species taken from the cell it
-    comes from, a monotone flux at any cell Peclet number).
-    """
-    b, a = u[:-1], u[1:]
-    if flux == "central":
-        m = 0.5 * (a + b)
-        down = S_r * m * (1.0 - m)
-        d_a = d_b = 0.5 * S_r * (1.0 - 2.0 * m)
-    elif flux == "upwind":
-        down = S_r * a * (1.0 - b)
-        d_a, d_b = S_r * (1.0 - b), -S_r * a
-    else:
-        raise ValueError(f"flux = {flux!r}: must be 'central' or 'upwind'")
-    J = -down - D_r * (a - b) / dz
-    return J, -d_a - D_r / dz, -d_b + D_r / dz
-
-
 def peer_solve(S_r, D_r, phi0, times, nz, flux, tol):
-    """Method of lines on the FiPy grid: solve_ivp (BDF) with a sparse tridiagonal Jacobian.
+    """Method of lines on the FiPy grid: ``continuum.mol`` (solve_ivp BDF, sparse Jacobian).
 
     Returns (phi at ``times``, shape (len(times), nz), number of RHS evaluations).
     """
-    dz = 1.0 / nz
-
-    def rhs(t, u):
-        J, _, _ = _faces(u, S_r, D_r, dz, flux)
-        out = np.zeros_like(u)
-        out[:-1] -= J / dz
-        out[1:] += J / dz
-        return out
-
-    def jac(t, u):
-        _, J_a, J_b = _faces(u, S_r, D_r, dz, flux)
-        main = np.zeros(nz)
-        main[:-1] -= J_b / dz
-        main[1:] += J_a / dz
-        return sparse.diags([J_b / dz, main, -J_a / dz], [-1, 0, 1], format="csc")
-
-    u0 = np.full(nz, float(phi0))
-    sol = solve_ivp(rhs, (times[0], times[-1]), u0, method="BDF", t_eval=times, jac=jac,
-                    rtol=tol, atol=tol)
-    if not sol.success:
-        raise RuntimeError(f"solve_ivp: {sol.message}")
-    return sol.y.T, sol.nfev
+    return integrate(S_r, D_r, np.full(nz, float(phi0)), np.asarray(times, dtype=float), flux, tol)
 
 
 # ------------------------------------------------------------------------------- runs

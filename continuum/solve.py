@@ -13,9 +13,11 @@ convection of phi with a face velocity w = -S_r (1 - phi*) that is rebuilt from 
 iterate phi* before every sweep, and sweeps continue until the iterate stops changing.
 The converged step therefore solves the fully implicit nonlinear scheme.
 
-The equation and its FiPy terms are built anew for every sweep. FiPy issue #1223 (fixed
-upstream after 4.0.3) caches the Peclet-dependent convection-diffusion stencil of an
-equation whose coefficients change after construction; rebuilding is cheap and immune.
+The equation is built once; before every sweep its face coefficients are set from the
+latest iterate with ``setValue``. FiPy issue #1223 (fixed upstream after the 4.0.3 used
+here) is a cached Peclet-dependent stencil that ignores coefficient changes: a test checks
+every step against an independently assembled nonlinear scheme, so a stale coefficient
+cannot pass unnoticed.
 
 Schemes for the face flux of S_r phi (1 - phi) (``scheme``):
 
@@ -38,9 +40,15 @@ Schemes for the face flux of S_r phi (1 - phi) (``scheme``):
 
 Time step: with ``dt=None`` the step is chosen for accuracy. The local error of backward
 Euler, about dt^2/2 |phi_tt|, is estimated from the change over the last two steps and
-kept below ``time_tol`` (absolute, in phi); a step whose sweeps do not converge, or whose
+kept near ``time_tol`` (L1 norm over zhat); a step whose sweeps do not converge, or whose
 converged state leaves [0, 1] by more than 1e-9, is rejected and retried with a quarter of
-the step. Output times are hit exactly.
+the step. Output times are hit exactly. The global error goes as sqrt(time_tol): the
+default 3e-5 keeps the transient within 1e-3 of a converged solution at P_s = 7.35
+(measured, docs/continuum.md).
+
+``backend="scipy"`` integrates the same cells and fluxes by the method of lines
+(``continuum.mol``: BDF from ``scipy.integrate.solve_ivp``, rtol = atol = ``time_tol``):
+hundreds of times faster and more accurate in time, bounded only to its tolerance.
 """
 
 from __future__ import annotations
@@ -59,17 +67,20 @@ from continuum._validate import (
 )
 
 SCHEMES = ("auto", "central", "upwind", "exponential", "powerlaw")
+BACKENDS = ("fipy", "scipy")
 MIN_CELLS = 4
 _BOUND_SLACK = 1e-9  # a converged state outside [-slack, 1 + slack] means dt was too large
 
 
 @dataclass
 class SolverStats:
-    """What the solve cost: accepted and rejected steps, and linear solves (sweeps)."""
+    """What the solve cost: accepted and rejected steps and linear solves (sweeps) in FiPy;
+    right-hand-side evaluations with the SciPy backend."""
 
     steps: int = 0
     rejected: int = 0
     sweeps: int = 0
+    rhs_calls: int = 0
 
 
 def cell_centres(nz: int) -> np.ndarray:
@@ -106,6 +117,23 @@ def resolve_scheme(scheme: str, S_r: float, D_r: float, nz: int) -> str:
     if S_r == 0:
         return "central"
     return "central" if D_r > 0 and S_r / (nz * D_r) <= 2.0 else "upwind"
+
+
+def _warn_if_unresolved(S_r, D_r, nz):
+    """Warn when the boundary layer of eq. (7), of width ~1/P_s, is too thin for the grid.
+
+    Measured (docs/continuum.md): the steady max error is ~0.011 (P_s / nz)^2, so a
+    2e-3 error needs nz >= 2.35 P_s.
+    """
+    if S_r > 0 and (D_r == 0 or S_r / D_r > nz / 2.35):
+        import warnings
+
+        need = "a front thinner than any grid (D_r = 0)" if D_r == 0 else f"nz >= {int(np.ceil(2.35 * S_r / D_r))}"
+        warnings.warn(
+            f"nz = {nz} under-resolves P_s = {S_r / D_r if D_r else np.inf:g}: expect steady "
+            f"errors above 2e-3 (max norm) near the front; 2e-3 needs {need}",
+            stacklevel=3,
+        )
 
 
 class _Stepper:
@@ -315,11 +343,12 @@ def solve(
     nz=200,
     scheme="auto",
     dt=None,
-    time_tol=1e-4,
+    time_tol=3e-5,
     max_sweeps=30,
     sweep_tol=1e-11,
     progress=False,
     return_stats=False,
+    backend="fipy",
 ):
     """Solve the 1D segregation-remixing equation (6) with no-flux walls.
 
@@ -343,7 +372,8 @@ def solve(
         Fixed time step (capped by the gaps between output times). Default: chosen
         adaptively for accuracy (``time_tol``).
     time_tol : float
-        Target local error of one step, in the L1 norm over zhat (adaptive ``dt`` only).
+        FiPy: target local error of one step, in the L1 norm over zhat (adaptive ``dt``
+        only). SciPy: the relative and absolute tolerance of ``solve_ivp``.
     max_sweeps : int
         Sweeps allowed per step; a step that has not converged by then is retried with a
         quarter of its length.
@@ -353,6 +383,9 @@ def solve(
         Show a tqdm bar over simulated time.
     return_stats : bool
         Also return a ``SolverStats``.
+    backend : str
+        ``fipy`` (finite volumes in FiPy, backward Euler; bounded to round-off) or
+        ``scipy`` (the same cells and fluxes by the method of lines, ``continuum.mol``).
 
     Returns
     -------
@@ -372,8 +405,20 @@ def solve(
     max_sweeps = check_int_at_least("max_sweeps", max_sweeps, 1)
     sweep_tol = float(check_positive("sweep_tol", sweep_tol))
 
-    stepper = _Stepper(S_r, D_r, phi0, scheme, max_sweeps, sweep_tol)
-    out, stats = march(stepper, phi0, times, dt=dt, time_tol=time_tol, progress=progress, desc="eq. (6)")
+    if backend not in BACKENDS:
+        raise ValueError(f"backend = {backend!r}: must be one of {', '.join(BACKENDS)}")
+    _warn_if_unresolved(S_r, D_r, nz)
+    if backend == "scipy":
+        if scheme not in ("central", "upwind"):
+            raise ValueError(f"scheme = {scheme!r}: backend 'scipy' supports 'auto', 'central' or 'upwind'")
+        from continuum.mol import integrate
+
+        out, calls = integrate(S_r, D_r, phi0, times, scheme, time_tol)
+        stats = SolverStats(rhs_calls=calls)
+    else:
+        stepper = _Stepper(S_r, D_r, phi0, scheme, max_sweeps, sweep_tol)
+        out, stats = march(stepper, phi0, times, dt=dt, time_tol=time_tol, progress=progress,
+                           desc="eq. (6)")
 
     result = xr.DataArray(
         out,
@@ -386,10 +431,12 @@ def solve(
             "S_r": S_r,
             "D_r": D_r,
             "scheme": scheme,
+            "backend": backend,
             "nz": nz,
             "steps": stats.steps,
             "rejected_steps": stats.rejected,
             "sweeps": stats.sweeps,
+            "rhs_calls": stats.rhs_calls,
         },
     )
     result.z.attrs["long_name"] = "scaled height zhat"

@@ -32,6 +32,7 @@ def test_reaches_eq7_from_uniform_start():
     assert err < 1e-4  # what the central scheme actually gives (second order)
 
 
+@pytest.mark.filterwarnings("ignore:nz = .* under-resolves")
 def test_pure_segregation_shocks():
     """D_r = 0: shocks rise at S_r phi0 and fall at S_r (1 - phi0), meet at t = 1/S_r at phi0."""
     S_r, phi0, nz = 2.0, 0.3, 200
@@ -80,12 +81,13 @@ EXTREMES = [
 
 
 @pytest.mark.parametrize("S_r, D_r, phi0", EXTREMES)
+@pytest.mark.filterwarnings("ignore:nz = .* under-resolves")
 def test_bounded_and_conservative_at_extremes(S_r, D_r, phi0):
     nz = 100
     z = cell_centres(nz)
     start = phi0 + 0.5 * min(phi0, 1 - phi0) * np.cos(np.pi * z)  # not uniform, same mean
     t_end = 3.0 / S_r if S_r > 0 else 1.0
-    phi = solve(S_r, D_r, start, np.linspace(0, t_end, 5), nz=nz)
+    phi = solve(S_r, D_r, start, np.linspace(0, t_end, 5), nz=nz, time_tol=1e-3)
     values = phi.values
     assert values.min() >= -1e-12 and values.max() <= 1 + 1e-12
     mass = values.mean(axis=1)
@@ -140,7 +142,7 @@ def test_small_changes_do_not_freeze():
     """From eq. (7) at P_s = 7.35, a solve at P_s = 7.40 must move all the way to the new profile."""
     z = cell_centres(200)
     start = steady_profile(z, 0.5, 7.35)
-    phi = solve(7.40, 1.0, start, [0.0, 0.01, 5.0], nz=200)
+    phi = solve(7.40, 1.0, start, [0.0, 0.01, 5.0], nz=200, time_tol=1e-4)
     target = steady_profile(z, 0.5, 7.40)
     gap = np.max(np.abs(target - start))
     assert gap > 1e-3
@@ -150,7 +152,7 @@ def test_small_changes_do_not_freeze():
 
 @pytest.mark.parametrize("scheme", ["exponential", "powerlaw"])
 def test_exponentially_fitted_schemes_reach_eq7(scheme):
-    phi = solve(7.35, 1.0, 0.5, [0.0, 3.0], nz=100, scheme=scheme)
+    phi = solve(7.35, 1.0, 0.5, [0.0, 3.0], nz=100, scheme=scheme, time_tol=1e-3)
     err = np.max(np.abs(phi.isel(t=-1).values - steady_profile(phi.z.values, 0.5, 7.35)))
     assert err < 2e-3
 
@@ -187,3 +189,36 @@ def test_bad_input(kwargs, name):
     with pytest.raises(ValueError, match=name) as info:
         solve(**args)
     assert "must" in str(info.value)  # says the allowed range
+
+
+def test_scipy_backend_same_discretisation():
+    """The method of lines reaches the same discrete steady state, and agrees in the transient."""
+    times = [0.0, 0.05, 2.0]
+    fipy = solve(7.35, 1.0, 0.3, times, nz=50)
+    mol = solve(7.35, 1.0, 0.3, times, nz=50, backend="scipy", time_tol=1e-9)
+    assert mol.attrs["backend"] == "scipy" and mol.attrs["rhs_calls"] > 0
+    assert np.max(np.abs(fipy.isel(t=-1) - mol.isel(t=-1))) < 1e-6
+    assert np.max(np.abs(fipy.isel(t=1) - mol.isel(t=1))) < 2e-3  # FiPy's time error, ~sqrt(tol)
+    np.testing.assert_allclose(mol.mean("z"), 0.3, atol=1e-14)
+    exact = steady_profile(mol.z.values, 0.3, 7.35)
+    assert np.max(np.abs(mol.isel(t=-1).values - exact)) < 5e-4
+
+
+@pytest.mark.parametrize("S_r, D_r, phi0", [(1e4, 1.0, 0.5), (1.0, 0.0, 0.3), (7.35, 1.0, 0.99)])
+@pytest.mark.filterwarnings("ignore:nz = .* under-resolves")
+def test_scipy_backend_bounded_to_tolerance_and_conservative(S_r, D_r, phi0):
+    phi = solve(S_r, D_r, phi0, np.linspace(0, 3.0 / S_r, 4), nz=100, backend="scipy", time_tol=1e-6)
+    assert phi.values.min() >= -1e-6 and phi.values.max() <= 1 + 1e-6
+    np.testing.assert_allclose(phi.mean("z"), phi0, atol=1e-13)
+
+
+def test_under_resolved_grid_warns():
+    with pytest.warns(UserWarning, match="nz >= 2350"):
+        solve(1000.0, 1.0, 0.5, [0.0, 1e-4], nz=100, backend="scipy")
+
+
+def test_bad_backend_and_scheme_combination():
+    with pytest.raises(ValueError, match="backend"):
+        solve(1.0, 1.0, 0.5, [0, 1], nz=10, backend="petsc")
+    with pytest.raises(ValueError, match="scheme"):
+        solve(1.0, 1.0, 0.5, [0, 1], nz=10, backend="scipy", scheme="exponential")
