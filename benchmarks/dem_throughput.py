@@ -24,6 +24,7 @@ import math
 import os
 import pathlib
 import re
+import resource
 import shutil
 import subprocess
 import sys
@@ -107,13 +108,19 @@ def run_lammps(lmp, peers, workdir, datafile, scene_prefix, nsteps, np_ranks=1):
            "-var", "datafile", datafile, "-var", "nrun", str(nsteps), "-var", "dumpend", "0",
            "-var", "thermo", str(nsteps), "-log", "none"]
     env = dict(os.environ, OMP_NUM_THREADS="1")
+    cpu0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     out = subprocess.run(cmd, cwd=workdir, capture_output=True, text=True, env=env)
     wall = time.perf_counter() - t0
+    cpu1 = resource.getrusage(resource.RUSAGE_CHILDREN)
     if out.returncode != 0:
         raise RuntimeError("LAMMPS failed:\n" + out.stdout[-3000:] + out.stderr[-3000:])
     m = re.search(r"Loop time of ([\d.eE+-]+) on", out.stdout)
-    return float(m.group(1)) if m else wall
+    loop = float(m.group(1)) if m else wall
+    m = re.search(r"([\d.]+)% CPU use", out.stdout)
+    cpu_share = float(m.group(1)) / 100 if m else (cpu1.ru_utime - cpu0.ru_utime) / wall
+    # CPU seconds of the timed loop: loop wall time times the CPU share LAMMPS reports for it
+    return loop, loop * min(cpu_share, 1.0)
 
 
 def main(argv=None):
@@ -167,7 +174,8 @@ def main(argv=None):
           f"mean vx = {np.mean(v[types != 3, 0]) / math.sqrt(G * D_S):.3f} sqrt(g d_s)")
 
     max_thr = numba.config.NUMBA_NUM_THREADS
-    res = {"lammps": [], 1: [], 2: []}
+    res = {"lammps": [], 1: [], 2: []}      # wall-clock particle-steps/s
+    cpu = {"lammps": [], 1: []}              # per CPU-second (robust on a shared machine)
     mem = None
     for rep in range(a.repeat):
         for thr in (1, 2):
@@ -175,25 +183,37 @@ def main(argv=None):
                 continue
             e = engine_from_state(types, diam, x, v, w, box, thr, scene)
             e.step(200)  # warm: compile/load, first rebuilds
+            c0 = time.process_time()
             t0 = time.perf_counter()
             e.step(a.steps)
             el = time.perf_counter() - t0
+            ec = time.process_time() - c0
             res[thr].append(n_flow * a.steps / el)
+            if thr == 1:
+                cpu[1].append(n_flow * a.steps / ec)
             mem = e.memory_bytes() / len(e.diameters)
-            print(f"  segcal DEM, {thr} thread(s): {res[thr][-1]:.3g} particle-steps/s "
-                  f"({e.istate[2]} list builds, {e.istate[3] / n_flow:.2f} pairs per flowing particle)", flush=True)
+            print(f"  segcal DEM, {thr} thread(s): {res[thr][-1]:.3g} particle-steps/s wall"
+                  + (f", {cpu[1][-1]:.3g} per CPU-second" if thr == 1 else "")
+                  + f" ({e.istate[2]} list builds, {e.istate[3] / n_flow:.2f} pairs per flowing particle)", flush=True)
         if a.lmp and shutil.which(a.lmp):
-            loop = run_lammps(a.lmp, peers, work, str(state), "r2", a.steps)
+            loop, loop_cpu = run_lammps(a.lmp, peers, work, str(state), "r2", a.steps)
             res["lammps"].append(n_flow * a.steps / loop)
-            print(f"  LAMMPS granular, 1 core: {res['lammps'][-1]:.3g} particle-steps/s", flush=True)
+            cpu["lammps"].append(n_flow * a.steps / loop_cpu)
+            print(f"  LAMMPS granular, 1 core: {res['lammps'][-1]:.3g} particle-steps/s wall, "
+                  f"{cpu['lammps'][-1]:.3g} per CPU-second", flush=True)
     best = {k: max(v) for k, v in res.items() if v}
-    print("\nbest of", a.repeat, "(particle-steps per second, flowing particles):")
+    bcpu = {k: max(v) for k, v in cpu.items() if v}
+    print(f"\nbest of {a.repeat} (particle-steps per second, flowing particles; load average "
+          f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores):")
     for k, v in best.items():
-        print(f"  {('LAMMPS' if k == 'lammps' else f'segcal {k} thread(s)'):>20}: {v:.3g}")
+        name = "LAMMPS 1 core" if k == "lammps" else f"segcal {k} thread(s)"
+        extra = f"   {bcpu[k]:.3g} per CPU-second" if k in bcpu else ""
+        print(f"  {name:>20}: {v:.3g} wall{extra}")
     if "lammps" in best and 1 in best:
-        print(f"  ratio segcal (1 thread) / LAMMPS (1 core): {best[1] / best['lammps']:.2f}   (target >= 1.5)")
+        print(f"  ratio segcal (1 thread) / LAMMPS (1 core): {best[1] / best['lammps']:.2f} wall-clock, "
+              f"{bcpu[1] / bcpu['lammps']:.2f} per CPU-second   (target >= 1.5)")
     if 1 in best and 2 in best:
-        print(f"  speedup on 2 threads: {best[2] / best[1]:.2f}   (target >= 1.8)")
+        print(f"  speedup on 2 threads: {best[2] / best[1]:.2f}   (target >= 1.8; needs 2 idle cores)")
     print(f"  memory: {mem:.0f} bytes per particle (segcal state + neighbour table)")
     shutil.rmtree(work, ignore_errors=True)
     return best

@@ -49,7 +49,7 @@ N_ISTATE = 4
 
 
 # ----------------------------------------------------------------------------- neighbour list
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _cell_grid(pos, n_total, L, W, cs):
     nx = min(max(1, int(L // cs)), 256)
     ny = min(max(1, int(W // cs)), 256)
@@ -65,7 +65,7 @@ def _cell_grid(pos, n_total, L, W, cs):
     return nx, ny, nz, L / nx, W / ny, zmin
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _cell_sort(pos, n_total, nx, ny, nz, cx, cy, cs, zmin):
     """Counting sort of particles into cells; stable, so deterministic."""
     ncell = nx * ny * nz
@@ -89,9 +89,9 @@ def _cell_sort(pos, n_total, nx, ny, nz, cx, cy, cs, zmin):
     return cell_of, counts, order
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _neigh_row(i, pos, radius, n_flow, L, W, skin, nx, ny, nz, cx, cy, cs, zmin,
-               cell_of, cstart, order, out, write, base):
+               cell_of, cstart, order, out, write, base, cap):
     """Count (write=False) or write (write=True, from out[base]) the row of particle i."""
     c = cell_of[i]
     ix = c % nx
@@ -134,29 +134,49 @@ def _neigh_row(i, pos, radius, n_flow, L, W, skin, nx, ny, nz, cx, cy, cs, zmin,
                     dzz = zi - pos[j, 2]
                     rc = ri + radius[j] + skin
                     if dx * dx + dy * dy + dzz * dzz < rc * rc:
-                        if write:
+                        if write and n < cap:
                             out[base + n] = j
                         n += 1
     return n
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, error_model="numpy", parallel=True)
 def _count_rows(pos, radius, n_flow, L, W, skin, nx, ny, nz, cx, cy, cs, zmin, cell_of, cstart, order, counts):
     dummy = np.empty(0, np.int64)
     for i in prange(n_flow):
         counts[i] = _neigh_row(i, pos, radius, n_flow, L, W, skin, nx, ny, nz, cx, cy, cs, zmin,
-                               cell_of, cstart, order, dummy, False, 0)
+                               cell_of, cstart, order, dummy, False, 0, 0)
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, error_model="numpy", parallel=True)
 def _fill_rows(pos, radius, n_flow, L, W, skin, nx, ny, nz, cx, cy, cs, zmin, cell_of, cstart, order,
                nl_start, nl_j):
     for i in prange(n_flow):
         _neigh_row(i, pos, radius, n_flow, L, W, skin, nx, ny, nz, cx, cy, cs, zmin,
-                   cell_of, cstart, order, nl_j, True, nl_start[i])
+                   cell_of, cstart, order, nl_j, True, nl_start[i], 1 << 62)
 
 
-@njit(cache=True, parallel=True)
+ROW_BUF = 48
+
+
+@njit(cache=True, error_model="numpy", parallel=True)
+def _rows_to_buf(pos, radius, n_flow, L, W, skin, nx, ny, nz, cx, cy, cs, zmin, cell_of, cstart, order,
+                 counts, buf):
+    """One pass: each row into buf[i] (up to ROW_BUF entries) and its full length into counts."""
+    for i in prange(n_flow):
+        counts[i] = _neigh_row(i, pos, radius, n_flow, L, W, skin, nx, ny, nz, cx, cy, cs, zmin,
+                               cell_of, cstart, order, buf[i], True, 0, buf.shape[1])
+
+
+@njit(cache=True, error_model="numpy", parallel=True)
+def _buf_to_rows(n_flow, buf, nl_start, nl_j):
+    for i in prange(n_flow):
+        b = nl_start[i]
+        for q in range(nl_start[i + 1] - b):
+            nl_j[b + q] = buf[i, q]
+
+
+@njit(cache=True, error_model="numpy", parallel=True)
 def _carry_history(n_flow, old_start, old_j, old_hist, nl_start, nl_j, hist):
     for i in prange(n_flow):
         a0 = old_start[i]
@@ -174,7 +194,7 @@ def _carry_history(n_flow, old_start, old_j, old_hist, nl_start, nl_j, hist):
                     break
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _build_reverse(n_flow, nl_start, nl_j, rev_start, rev_pair):
     """For each flowing j, the pairs where it is the second particle (ascending pair index)."""
     for p in range(n_flow + 1):
@@ -195,7 +215,7 @@ def _build_reverse(n_flow, nl_start, nl_j, rev_start, rev_pair):
                 fill[j] += 1
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rebuild(pos, radius, n_flow, n_total, params, nl_start, nl_j, hist, rev_start, rev_pair,
             scratch_start, scratch_j, scratch_hist, x_ref, carry, info):
     """Rebuild the neighbour list from the current positions (wrapping them into the box).
@@ -225,10 +245,13 @@ def rebuild(pos, radius, n_flow, n_total, params, nl_start, nl_j, hist, rev_star
     nx, ny, nz, cx, cy, zmin = _cell_grid(wx, n_total, L, W, cs)
     cell_of, cstart, order = _cell_sort(wx, n_total, nx, ny, nz, cx, cy, cs, zmin)
     counts = np.empty(n_flow, np.int64)
-    _count_rows(wx, radius, n_flow, L, W, skin, nx, ny, nz, cx, cy, cs, zmin, cell_of, cstart, order, counts)
+    buf = np.empty((n_flow, ROW_BUF), np.int64)
+    _rows_to_buf(wx, radius, n_flow, L, W, skin, nx, ny, nz, cx, cy, cs, zmin, cell_of, cstart, order, counts, buf)
     total = 0
+    longest = 0
     for i in range(n_flow):
         total += counts[i]
+        longest = max(longest, counts[i])
     if total > nl_j.shape[0]:
         info[0] = total
         return TABLE_FULL
@@ -244,8 +267,11 @@ def rebuild(pos, radius, n_flow, n_total, params, nl_start, nl_j, hist, rev_star
     nl_start[0] = 0
     for i in range(n_flow):
         nl_start[i + 1] = nl_start[i] + counts[i]
-    _fill_rows(wx, radius, n_flow, L, W, skin, nx, ny, nz, cx, cy, cs, zmin, cell_of, cstart, order,
-               nl_start, nl_j)
+    if longest <= ROW_BUF:
+        _buf_to_rows(n_flow, buf, nl_start, nl_j)
+    else:  # a long row (dense or very polydisperse): second pass straight into the table
+        _fill_rows(wx, radius, n_flow, L, W, skin, nx, ny, nz, cx, cy, cs, zmin, cell_of, cstart, order,
+                   nl_start, nl_j)
     if carry:
         _carry_history(n_flow, scratch_start, scratch_j, scratch_hist, nl_start, nl_j, hist)
     elif hist.shape[0] >= total:
@@ -265,9 +291,113 @@ def rebuild(pos, radius, n_flow, n_total, params, nl_start, nl_j, hist, rev_star
 
 
 # ----------------------------------------------------------------------------- forces
-@njit(cache=True, parallel=True)
-def _forces_normal(pos, vel, radius, n_flow, params, nl_start, nl_j, pf, acc_row, wall_f, ovr, ovk):
-    """Normal spring-dashpot only: per-pair force pf (on i from j), row sums into acc_row."""
+@njit(cache=True, error_model="numpy", inline="always")
+def _geom(xi, yi, zi, ri, j, pos, radius, L, W, hL, hW):
+    """Minimum-image geometry of pair (i, j), i given by its centre and radius: (touching, n, r, overlap)."""
+    dx = xi - pos[j, 0]
+    if dx > hL:
+        dx -= L
+    elif dx < -hL:
+        dx += L
+    dy = yi - pos[j, 1]
+    if dy > hW:
+        dy -= W
+    elif dy < -hW:
+        dy += W
+    dz = zi - pos[j, 2]
+    R = ri + radius[j]
+    r2 = dx * dx + dy * dy + dz * dz
+    if r2 >= R * R:
+        return False, 0.0, 0.0, 0.0, 0.0, 0.0
+    r = math.sqrt(r2)
+    inv = 1.0 / r
+    return True, dx * inv, dy * inv, dz * inv, r, R - r
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _tangential(fric, dt, kt, gt, mu, fn, nx_, ny_, nz_, r, aip, ajp, ddx, ddy, ddz, vn,
+                wxi, wyi, wzi, wxj, wyj, wzj, hx, hy, hz):
+    """Tangential force (eq. 1 spring + dashpot, Coulomb cap) and the new spring.
+
+    Returns (ftx, fty, ftz, cx, cy, cz, hx, hy, hz) with c = n x f_t (torque on i is -a_i' c).
+    """
+    sx = aip * wxi + ajp * wxj
+    sy = aip * wyi + ajp * wyj
+    sz = aip * wzi + ajp * wzj
+    vtx = ddx - vn * nx_ - (sy * nz_ - sz * ny_)
+    vty = ddy - vn * ny_ - (sz * nx_ - sx * nz_)
+    vtz = ddz - vn * nz_ - (sx * ny_ - sy * nx_)
+    fmax = mu * abs(fn)
+    if fric:
+        # rotate the spring into the current tangent plane at constant length
+        hn = hx * nx_ + hy * ny_ + hz * nz_
+        if hn != 0.0:
+            h2 = hx * hx + hy * hy + hz * hz
+            hx -= hn * nx_
+            hy -= hn * ny_
+            hz -= hn * nz_
+            p2 = hx * hx + hy * hy + hz * hz
+            if p2 > 0.0:
+                sc = math.sqrt(h2 / p2)
+                hx *= sc
+                hy *= sc
+                hz *= sc
+        ftx = -kt * hx - gt * vtx
+        fty = -kt * hy - gt * vty
+        ftz = -kt * hz - gt * vtz
+        ft2 = ftx * ftx + fty * fty + ftz * ftz
+        if ft2 > fmax * fmax:
+            sc = fmax / math.sqrt(ft2)
+            ftx *= sc
+            fty *= sc
+            ftz *= sc
+            if kt > 0.0:
+                hx = -(ftx + gt * vtx) / kt
+                hy = -(fty + gt * vty) / kt
+                hz = -(ftz + gt * vtz) / kt
+        # eq. (1): d delta/dt = v_t - (delta . v_ij) r_ij / r^2
+        dv = (hx * ddx + hy * ddy + hz * ddz) / r
+        hx += dt * (vtx - dv * nx_)
+        hy += dt * (vty - dv * ny_)
+        hz += dt * (vtz - dv * nz_)
+    else:
+        ftx = -gt * vtx
+        fty = -gt * vty
+        ftz = -gt * vtz
+        ft2 = ftx * ftx + fty * fty + ftz * ftz
+        if ft2 > fmax * fmax:
+            sc = fmax / math.sqrt(ft2)
+            ftx *= sc
+            fty *= sc
+            ftz *= sc
+    cx_ = ny_ * ftz - nz_ * fty
+    cy_ = nz_ * ftx - nx_ * ftz
+    cz_ = nx_ * fty - ny_ * ftx
+    return ftx, fty, ftz, cx_, cy_, cz_, hx, hy, hz
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _normal_pair(xi, yi, zi, ri, vxi, vyi, vzi, j, pos, vel, radius, L, W, hL, hW, kn, gn):
+    t, nx_, ny_, nz_, r, delta = _geom(xi, yi, zi, ri, j, pos, radius, L, W, hL, hW)
+    if not t:
+        return False, 0.0, 0.0, 0.0, 0.0
+    vn = (vxi - vel[j, 0]) * nx_ + (vyi - vel[j, 1]) * ny_ + (vzi - vel[j, 2]) * nz_
+    fn = kn * delta - gn * vn
+    return True, fn * nx_, fn * ny_, fn * nz_, delta / (2.0 * min(ri, radius[j]))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _normal_wall(i, pos, vel, radius, kn, gn, wz):
+    h = pos[i, 2] - wz
+    ri = radius[i]
+    if h >= ri:
+        return False, 0.0, 0.0
+    delta = ri - h
+    return True, kn * delta - gn * vel[i, 2], delta / (2.0 * ri)
+
+
+@njit(cache=True, error_model="numpy", parallel=True)
+def _forces_normal_serial(store, pos, vel, radius, n_flow, params, nl_start, nl_j, pf, F, wall_f, ovr, ovk):
     L = params[P_L]
     W = params[P_W]
     hL = 0.5 * L
@@ -277,84 +407,164 @@ def _forces_normal(pos, vel, radius, n_flow, params, nl_start, nl_j, pf, acc_row
     wall = params[P_WALL] != 0.0
     wz = params[P_WALLZ]
     for i in prange(n_flow):
+        F[i, 0] = 0.0
+        F[i, 1] = 0.0
+        F[i, 2] = 0.0
+    for i in range(n_flow):
+        worst = 0.0
+        wk = -1
         xi = pos[i, 0]
         yi = pos[i, 1]
         zi = pos[i, 2]
+        ri = radius[i]
         vxi = vel[i, 0]
         vyi = vel[i, 1]
         vzi = vel[i, 2]
-        ri = radius[i]
-        fx = 0.0
-        fy = 0.0
-        fz = 0.0
-        worst = 0.0
-        wk = -1
+        # all pairs where i is j came in earlier rows: F[i] holds their sum, own terms follow
+        ax = F[i, 0]
+        ay = F[i, 1]
+        az = F[i, 2]
         for k in range(nl_start[i], nl_start[i + 1]):
             j = nl_j[k]
-            dx = xi - pos[j, 0]
-            if dx > hL:
-                dx -= L
-            elif dx < -hL:
-                dx += L
-            dy = yi - pos[j, 1]
-            if dy > hW:
-                dy -= W
-            elif dy < -hW:
-                dy += W
-            dz = zi - pos[j, 2]
-            R = ri + radius[j]
-            r2 = dx * dx + dy * dy + dz * dz
-            if r2 >= R * R:
-                pf[k, 0] = 0.0
-                pf[k, 1] = 0.0
-                pf[k, 2] = 0.0
+            t, gx, gy, gz, rat = _normal_pair(xi, yi, zi, ri, vxi, vyi, vzi, j, pos, vel, radius, L, W, hL, hW, kn, gn)
+            if store:
+                pf[k, 0] = gx
+                pf[k, 1] = gy
+                pf[k, 2] = gz
+            if not t:
                 continue
-            r = math.sqrt(r2)
-            inv = 1.0 / r
-            nx_ = dx * inv
-            ny_ = dy * inv
-            nz_ = dz * inv
-            delta = R - r
-            rat = delta / (2.0 * min(ri, radius[j]))
             if rat > worst:
                 worst = rat
                 wk = k
-            vn = (vxi - vel[j, 0]) * nx_ + (vyi - vel[j, 1]) * ny_ + (vzi - vel[j, 2]) * nz_
-            fn = kn * delta - gn * vn
-            gx = fn * nx_
-            gy = fn * ny_
-            gz = fn * nz_
-            pf[k, 0] = gx
-            pf[k, 1] = gy
-            pf[k, 2] = gz
-            fx += gx
-            fy += gy
-            fz += gz
-        wall_f[i, 0] = 0.0
-        wall_f[i, 1] = 0.0
-        wall_f[i, 2] = 0.0
+            ax += gx
+            ay += gy
+            az += gz
+            if j < n_flow:
+                F[j, 0] -= gx
+                F[j, 1] -= gy
+                F[j, 2] -= gz
+        fz = 0.0
         if wall:
-            h = zi - wz
-            if h < ri:
-                delta = ri - h
-                fn = kn * delta - gn * vzi
-                wall_f[i, 2] = fn
-                fz += fn
-                rat = delta / (2.0 * ri)
-                if rat > worst:
-                    worst = rat
-                    wk = -2
-        acc_row[i, 0] = fx
-        acc_row[i, 1] = fy
-        acc_row[i, 2] = fz
+            t, fz, rat = _normal_wall(i, pos, vel, radius, kn, gn, wz)
+            if t and rat > worst:
+                worst = rat
+                wk = -2
+        wall_f[i, 2] = fz
+        F[i, 0] = ax
+        F[i, 1] = ay
+        F[i, 2] = az + fz
         ovr[i] = worst
         ovk[i] = wk
 
 
-@njit(cache=True, parallel=True)
-def _forces_rot(model, pos, vel, omega, radius, n_flow, params, nl_start, nl_j, hist, wall_hist,
-                pf, pti, ptj, acc_row, tq_row, wall_f, ovr, ovk):
-    """Normal + tangential forces and torques (model 1: dashpot only; model 2: spring, eq. 1)."""
+@njit(cache=True, error_model="numpy", parallel=True)
+def _forces_normal_rows(pos, vel, radius, n_flow, params, nl_start, nl_j, pf, touch, wall_f, ovr, ovk):
+    L = params[P_L]
+    W = params[P_W]
+    hL = 0.5 * L
+    hW = 0.5 * W
+    kn = params[P_KN]
+    gn = params[P_GN]
+    wall = params[P_WALL] != 0.0
+    wz = params[P_WALLZ]
+    for i in prange(n_flow):
+        worst = 0.0
+        wk = -1
+        xi = pos[i, 0]
+        yi = pos[i, 1]
+        zi = pos[i, 2]
+        ri = radius[i]
+        vxi = vel[i, 0]
+        vyi = vel[i, 1]
+        vzi = vel[i, 2]
+        for k in range(nl_start[i], nl_start[i + 1]):
+            j = nl_j[k]
+            t, gx, gy, gz, rat = _normal_pair(xi, yi, zi, ri, vxi, vyi, vzi, j, pos, vel, radius, L, W, hL, hW, kn, gn)
+            pf[k, 0] = gx
+            pf[k, 1] = gy
+            pf[k, 2] = gz
+            touch[k] = t
+            if t and rat > worst:
+                worst = rat
+                wk = k
+        fz = 0.0
+        if wall:
+            t, fz, rat = _normal_wall(i, pos, vel, radius, kn, gn, wz)
+            if t and rat > worst:
+                worst = rat
+                wk = -2
+        wall_f[i, 2] = fz
+        ovr[i] = worst
+        ovk[i] = wk
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _rot_pair(fric, xi, yi, zi, ri, vxi, vyi, vzi, wxi, wyi, wzi, j, k, pos, vel, omega, radius, hist,
+              L, W, hL, hW, dt, kn, gn, kt, gt, mu):
+    """Force on i from j and the torques on both; updates hist[k] (friction)."""
+    t, nx_, ny_, nz_, r, delta = _geom(xi, yi, zi, ri, j, pos, radius, L, W, hL, hW)
+    if not t:
+        if fric:
+            hist[k, 0] = 0.0
+            hist[k, 1] = 0.0
+            hist[k, 2] = 0.0
+        return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    rj = radius[j]
+    ddx = vxi - vel[j, 0]
+    ddy = vyi - vel[j, 1]
+    ddz = vzi - vel[j, 2]
+    vn = ddx * nx_ + ddy * ny_ + ddz * nz_
+    fn = kn * delta - gn * vn
+    aip = ri - 0.5 * delta
+    ajp = rj - 0.5 * delta
+    if fric:
+        hx = hist[k, 0]
+        hy = hist[k, 1]
+        hz = hist[k, 2]
+    else:
+        hx = 0.0
+        hy = 0.0
+        hz = 0.0
+    ftx, fty, ftz, cx_, cy_, cz_, hx, hy, hz = _tangential(
+        fric, dt, kt, gt, mu, fn, nx_, ny_, nz_, r, aip, ajp, ddx, ddy, ddz, vn,
+        wxi, wyi, wzi, omega[j, 0], omega[j, 1], omega[j, 2], hx, hy, hz)
+    if fric:
+        hist[k, 0] = hx
+        hist[k, 1] = hy
+        hist[k, 2] = hz
+    return (True, fn * nx_ + ftx, fn * ny_ + fty, fn * nz_ + ftz, -aip * cx_, -aip * cy_, -aip * cz_,
+            -ajp * cx_, -ajp * cy_, -ajp * cz_, delta / (2.0 * min(ri, rj)))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _rot_wall(fric, i, pos, vel, omega, radius, wall_hist, wz, dt, kn, gn, kt, gt, mu):
+    """Force and torque on i from the flat wall (normal +z, infinite mass, at rest)."""
+    h = pos[i, 2] - wz
+    ri = radius[i]
+    if h >= ri:
+        wall_hist[i, 0] = 0.0
+        wall_hist[i, 1] = 0.0
+        wall_hist[i, 2] = 0.0
+        return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    delta = ri - h
+    ddx = vel[i, 0]
+    ddy = vel[i, 1]
+    ddz = vel[i, 2]
+    fn = kn * delta - gn * ddz
+    aip = ri - 0.5 * delta
+    ftx, fty, ftz, cx_, cy_, cz_, hx, hy, hz = _tangential(
+        fric, dt, kt, gt, mu, fn, 0.0, 0.0, 1.0, h, aip, 0.0, ddx, ddy, ddz, ddz,
+        omega[i, 0], omega[i, 1], omega[i, 2], 0.0, 0.0, 0.0, wall_hist[i, 0], wall_hist[i, 1], wall_hist[i, 2])
+    if fric:
+        wall_hist[i, 0] = hx
+        wall_hist[i, 1] = hy
+        wall_hist[i, 2] = hz
+    return True, ftx, fty, fn + ftz, -aip * cx_, -aip * cy_, -aip * cz_, delta / (2.0 * ri)
+
+
+@njit(cache=True, error_model="numpy", parallel=True)
+def _forces_rot_serial(store, fric, pos, vel, omega, radius, n_flow, params, nl_start, nl_j, hist, wall_hist,
+                       pf, F, T, wall_f, wall_t, ovr, ovk):
     L = params[P_L]
     W = params[P_W]
     hL = 0.5 * L
@@ -367,217 +577,193 @@ def _forces_rot(model, pos, vel, omega, radius, n_flow, params, nl_start, nl_j, 
     mu = params[P_MU]
     wall = params[P_WALL] != 0.0
     wz = params[P_WALLZ]
-    fric = model == MODEL_FRICTION
     for i in prange(n_flow):
+        for c in range(3):
+            F[i, c] = 0.0
+            T[i, c] = 0.0
+    for i in range(n_flow):
+        worst = 0.0
+        wk = -1
         xi = pos[i, 0]
         yi = pos[i, 1]
         zi = pos[i, 2]
+        ri = radius[i]
         vxi = vel[i, 0]
         vyi = vel[i, 1]
         vzi = vel[i, 2]
         wxi = omega[i, 0]
         wyi = omega[i, 1]
         wzi = omega[i, 2]
+        # all pairs where i is j came in earlier rows: F[i], T[i] hold their sums, own terms follow
+        ax = F[i, 0]
+        ay = F[i, 1]
+        az = F[i, 2]
+        bx = T[i, 0]
+        by = T[i, 1]
+        bz = T[i, 2]
+        for k in range(nl_start[i], nl_start[i + 1]):
+            j = nl_j[k]
+            t, gx, gy, gz, tix, tiy, tiz, tjx, tjy, tjz, rat = _rot_pair(
+                fric, xi, yi, zi, ri, vxi, vyi, vzi, wxi, wyi, wzi, j, k, pos, vel, omega, radius, hist,
+                L, W, hL, hW, dt, kn, gn, kt, gt, mu)
+            if store:
+                pf[k, 0] = gx
+                pf[k, 1] = gy
+                pf[k, 2] = gz
+            if not t:
+                continue
+            if rat > worst:
+                worst = rat
+                wk = k
+            ax += gx
+            ay += gy
+            az += gz
+            bx += tix
+            by += tiy
+            bz += tiz
+            if j < n_flow:
+                F[j, 0] -= gx
+                F[j, 1] -= gy
+                F[j, 2] -= gz
+                T[j, 0] += tjx
+                T[j, 1] += tjy
+                T[j, 2] += tjz
+        if wall:
+            t, gx, gy, gz, tix, tiy, tiz, rat = _rot_wall(fric, i, pos, vel, omega, radius, wall_hist, wz,
+                                                          dt, kn, gn, kt, gt, mu)
+            if t and rat > worst:
+                worst = rat
+                wk = -2
+        else:
+            gx = gy = gz = tix = tiy = tiz = 0.0
+        wall_f[i, 0] = gx
+        wall_f[i, 1] = gy
+        wall_f[i, 2] = gz
+        wall_t[i, 0] = tix
+        wall_t[i, 1] = tiy
+        wall_t[i, 2] = tiz
+        F[i, 0] = ax + gx
+        F[i, 1] = ay + gy
+        F[i, 2] = az + gz
+        T[i, 0] = bx + tix
+        T[i, 1] = by + tiy
+        T[i, 2] = bz + tiz
+        ovr[i] = worst
+        ovk[i] = wk
+
+
+@njit(cache=True, error_model="numpy", parallel=True)
+def _forces_rot_rows(fric, pos, vel, omega, radius, n_flow, params, nl_start, nl_j, hist, wall_hist,
+                     pf, pti, ptj, touch, wall_f, wall_t, ovr, ovk):
+    L = params[P_L]
+    W = params[P_W]
+    hL = 0.5 * L
+    hW = 0.5 * W
+    dt = params[P_DT]
+    kn = params[P_KN]
+    gn = params[P_GN]
+    kt = params[P_KT]
+    gt = params[P_GT]
+    mu = params[P_MU]
+    wall = params[P_WALL] != 0.0
+    wz = params[P_WALLZ]
+    for i in prange(n_flow):
+        worst = 0.0
+        wk = -1
+        xi = pos[i, 0]
+        yi = pos[i, 1]
+        zi = pos[i, 2]
         ri = radius[i]
+        vxi = vel[i, 0]
+        vyi = vel[i, 1]
+        vzi = vel[i, 2]
+        wxi = omega[i, 0]
+        wyi = omega[i, 1]
+        wzi = omega[i, 2]
+        for k in range(nl_start[i], nl_start[i + 1]):
+            j = nl_j[k]
+            t, gx, gy, gz, tix, tiy, tiz, tjx, tjy, tjz, rat = _rot_pair(
+                fric, xi, yi, zi, ri, vxi, vyi, vzi, wxi, wyi, wzi, j, k, pos, vel, omega, radius, hist,
+                L, W, hL, hW, dt, kn, gn, kt, gt, mu)
+            pf[k, 0] = gx
+            pf[k, 1] = gy
+            pf[k, 2] = gz
+            pti[k, 0] = tix
+            pti[k, 1] = tiy
+            pti[k, 2] = tiz
+            ptj[k, 0] = tjx
+            ptj[k, 1] = tjy
+            ptj[k, 2] = tjz
+            touch[k] = t
+            if t and rat > worst:
+                worst = rat
+                wk = k
+        if wall:
+            t, gx, gy, gz, tix, tiy, tiz, rat = _rot_wall(fric, i, pos, vel, omega, radius, wall_hist, wz,
+                                                          dt, kn, gn, kt, gt, mu)
+            if t and rat > worst:
+                worst = rat
+                wk = -2
+        else:
+            gx = gy = gz = tix = tiy = tiz = 0.0
+        wall_f[i, 0] = gx
+        wall_f[i, 1] = gy
+        wall_f[i, 2] = gz
+        wall_t[i, 0] = tix
+        wall_t[i, 1] = tiy
+        wall_t[i, 2] = tiz
+        ovr[i] = worst
+        ovk[i] = wk
+
+
+@njit(cache=True, error_model="numpy", parallel=True)
+def _gather(rot, n_flow, nl_start, pf, pti, ptj, touch, rev_start, rev_pair, wall_f, wall_t, F, T):
+    """Per-particle sums of the stored pair forces, in the serial path's order (see _forces_normal)."""
+    for i in prange(n_flow):
         fx = 0.0
         fy = 0.0
         fz = 0.0
         tx = 0.0
         ty = 0.0
         tz = 0.0
-        worst = 0.0
-        wk = -1
-        nk = nl_start[i + 1] - nl_start[i] + 1
-        for kk in range(nk):
-            last = kk == nk - 1
-            if last:
-                # the flat wall, as a partner of infinite mass at rest
-                if not wall:
-                    continue
-                h = zi - wz
-                if h >= ri:
-                    wall_hist[i, 0] = 0.0
-                    wall_hist[i, 1] = 0.0
-                    wall_hist[i, 2] = 0.0
-                    wall_f[i, 0] = 0.0
-                    wall_f[i, 1] = 0.0
-                    wall_f[i, 2] = 0.0
-                    continue
-                nx_ = 0.0
-                ny_ = 0.0
-                nz_ = 1.0
-                r = h
-                delta = ri - h
-                rj = 0.0
-                ddx = vxi
-                ddy = vyi
-                ddz = vzi
-                wxj = 0.0
-                wyj = 0.0
-                wzj = 0.0
-                rat = delta / (2.0 * ri)
-                if rat > worst:
-                    worst = rat
-                    wk = -2
-                ajp = 0.0
-                k = -1
-            else:
-                k = nl_start[i] + kk
-                j = nl_j[k]
-                dx = xi - pos[j, 0]
-                if dx > hL:
-                    dx -= L
-                elif dx < -hL:
-                    dx += L
-                dy = yi - pos[j, 1]
-                if dy > hW:
-                    dy -= W
-                elif dy < -hW:
-                    dy += W
-                dz = zi - pos[j, 2]
-                rj = radius[j]
-                R = ri + rj
-                r2 = dx * dx + dy * dy + dz * dz
-                if r2 >= R * R:
-                    pf[k, 0] = 0.0
-                    pf[k, 1] = 0.0
-                    pf[k, 2] = 0.0
-                    pti[k, 0] = 0.0
-                    pti[k, 1] = 0.0
-                    pti[k, 2] = 0.0
-                    ptj[k, 0] = 0.0
-                    ptj[k, 1] = 0.0
-                    ptj[k, 2] = 0.0
-                    if fric:
-                        hist[k, 0] = 0.0
-                        hist[k, 1] = 0.0
-                        hist[k, 2] = 0.0
-                    continue
-                r = math.sqrt(r2)
-                inv = 1.0 / r
-                nx_ = dx * inv
-                ny_ = dy * inv
-                nz_ = dz * inv
-                delta = R - r
-                rat = delta / (2.0 * min(ri, rj))
-                if rat > worst:
-                    worst = rat
-                    wk = k
-                ddx = vxi - vel[j, 0]
-                ddy = vyi - vel[j, 1]
-                ddz = vzi - vel[j, 2]
-                wxj = omega[j, 0]
-                wyj = omega[j, 1]
-                wzj = omega[j, 2]
-                ajp = rj - 0.5 * delta
-            aip = ri - 0.5 * delta
-            vn = ddx * nx_ + ddy * ny_ + ddz * nz_
-            fn = kn * delta - gn * vn
-            # tangential relative velocity at the contact point
-            sx = aip * wxi + ajp * wxj
-            sy = aip * wyi + ajp * wyj
-            sz = aip * wzi + ajp * wzj
-            vtx = ddx - vn * nx_ - (sy * nz_ - sz * ny_)
-            vty = ddy - vn * ny_ - (sz * nx_ - sx * nz_)
-            vtz = ddz - vn * nz_ - (sx * ny_ - sy * nx_)
-            fmax = mu * abs(fn)
-            if fric:
-                if last:
-                    hx = wall_hist[i, 0]
-                    hy = wall_hist[i, 1]
-                    hz = wall_hist[i, 2]
-                else:
-                    hx = hist[k, 0]
-                    hy = hist[k, 1]
-                    hz = hist[k, 2]
-                # rotate the spring into the current tangent plane at constant length
-                hn = hx * nx_ + hy * ny_ + hz * nz_
-                if hn != 0.0:
-                    h2 = hx * hx + hy * hy + hz * hz
-                    hx -= hn * nx_
-                    hy -= hn * ny_
-                    hz -= hn * nz_
-                    p2 = hx * hx + hy * hy + hz * hz
-                    if p2 > 0.0:
-                        sc = math.sqrt(h2 / p2)
-                        hx *= sc
-                        hy *= sc
-                        hz *= sc
-                ftx = -kt * hx - gt * vtx
-                fty = -kt * hy - gt * vty
-                ftz = -kt * hz - gt * vtz
-                ft2 = ftx * ftx + fty * fty + ftz * ftz
-                if ft2 > fmax * fmax:
-                    sc = fmax / math.sqrt(ft2)
-                    ftx *= sc
-                    fty *= sc
-                    ftz *= sc
-                    if kt > 0.0:
-                        hx = -(ftx + gt * vtx) / kt
-                        hy = -(fty + gt * vty) / kt
-                        hz = -(ftz + gt * vtz) / kt
-                # eq. (1): d delta/dt = v_t - (delta . v_ij) r_ij / r^2
-                dv = (hx * ddx + hy * ddy + hz * ddz) / r
-                hx += dt * (vtx - dv * nx_)
-                hy += dt * (vty - dv * ny_)
-                hz += dt * (vtz - dv * nz_)
-                if last:
-                    wall_hist[i, 0] = hx
-                    wall_hist[i, 1] = hy
-                    wall_hist[i, 2] = hz
-                else:
-                    hist[k, 0] = hx
-                    hist[k, 1] = hy
-                    hist[k, 2] = hz
-            else:
-                ftx = -gt * vtx
-                fty = -gt * vty
-                ftz = -gt * vtz
-                ft2 = ftx * ftx + fty * fty + ftz * ftz
-                if ft2 > fmax * fmax:
-                    sc = fmax / math.sqrt(ft2)
-                    ftx *= sc
-                    fty *= sc
-                    ftz *= sc
-            gx = fn * nx_ + ftx
-            gy = fn * ny_ + fty
-            gz = fn * nz_ + ftz
-            # torque n x f_t scaled by -a'
-            cx_ = ny_ * ftz - nz_ * fty
-            cy_ = nz_ * ftx - nx_ * ftz
-            cz_ = nx_ * fty - ny_ * ftx
-            fx += gx
-            fy += gy
-            fz += gz
-            tx -= aip * cx_
-            ty -= aip * cy_
-            tz -= aip * cz_
-            if last:
-                wall_f[i, 0] = gx
-                wall_f[i, 1] = gy
-                wall_f[i, 2] = gz
-            else:
-                pf[k, 0] = gx
-                pf[k, 1] = gy
-                pf[k, 2] = gz
-                pti[k, 0] = -aip * cx_
-                pti[k, 1] = -aip * cy_
-                pti[k, 2] = -aip * cz_
-                ptj[k, 0] = -ajp * cx_
-                ptj[k, 1] = -ajp * cy_
-                ptj[k, 2] = -ajp * cz_
-        acc_row[i, 0] = fx
-        acc_row[i, 1] = fy
-        acc_row[i, 2] = fz
-        tq_row[i, 0] = tx
-        tq_row[i, 1] = ty
-        tq_row[i, 2] = tz
-        ovr[i] = worst
-        ovk[i] = wk
+        for q in range(rev_start[i], rev_start[i + 1]):
+            k = rev_pair[q]
+            if touch[k]:
+                fx -= pf[k, 0]
+                fy -= pf[k, 1]
+                fz -= pf[k, 2]
+                if rot:
+                    tx += ptj[k, 0]
+                    ty += ptj[k, 1]
+                    tz += ptj[k, 2]
+        for k in range(nl_start[i], nl_start[i + 1]):
+            if touch[k]:
+                fx += pf[k, 0]
+                fy += pf[k, 1]
+                fz += pf[k, 2]
+                if rot:
+                    tx += pti[k, 0]
+                    ty += pti[k, 1]
+                    tz += pti[k, 2]
+        if rot:
+            fx += wall_f[i, 0]
+            fy += wall_f[i, 1]
+            fz += wall_f[i, 2]
+            tx += wall_t[i, 0]
+            ty += wall_t[i, 1]
+            tz += wall_t[i, 2]
+            T[i, 0] = tx
+            T[i, 1] = ty
+            T[i, 2] = tz
+        else:
+            fz += wall_f[i, 2]
+        F[i, 0] = fx
+        F[i, 1] = fy
+        F[i, 2] = fz
 
 
 # ----------------------------------------------------------------------------- integration
-@njit(cache=True, parallel=True)
+@njit(cache=True, error_model="numpy", parallel=True)
 def _kick_drift(rot, pos, vel, omega, acc, alpha, n_flow, dt):
     h = 0.5 * dt
     for i in prange(n_flow):
@@ -590,13 +776,12 @@ def _kick_drift(rot, pos, vel, omega, acc, alpha, n_flow, dt):
                 omega[i, c] = omega[i, c] + h * alpha[i, c]
 
 
-@njit(cache=True, parallel=True)
-def _gather_kick(rot, n_flow, params, pf, ptj, rev_start, rev_pair, acc_row, tq_row,
-                 inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2, kick):
-    """Total force on each flowing particle (own row + rows where it is j), then the half kick.
+@njit(cache=True, error_model="numpy", parallel=True)
+def _finish(rot, n_flow, params, F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2, kick):
+    """Accelerations from the total forces, the closing half kick, and the next drift's displacement.
 
-    Also writes disp2[i] = |x_i(next step) - x_ref_i|^2, the displacement the next drift
-    would give (used to decide the next rebuild), computed exactly as the drift will.
+    disp2[i] = |x_i(next step) - x_ref_i|^2, computed exactly as _kick_drift will, decides
+    the next rebuild.
     """
     dt = params[P_DT]
     h = 0.5 * dt
@@ -604,18 +789,10 @@ def _gather_kick(rot, n_flow, params, pf, ptj, rev_start, rev_pair, acc_row, tq_
     gy = params[P_GY]
     gz = params[P_GZ]
     for i in prange(n_flow):
-        fx = acc_row[i, 0]
-        fy = acc_row[i, 1]
-        fz = acc_row[i, 2]
-        for q in range(rev_start[i], rev_start[i + 1]):
-            k = rev_pair[q]
-            fx -= pf[k, 0]
-            fy -= pf[k, 1]
-            fz -= pf[k, 2]
         im = inv_mass[i]
-        ax = fx * im + gx
-        ay = fy * im + gy
-        az = fz * im + gz
+        ax = F[i, 0] * im + gx
+        ay = F[i, 1] * im + gy
+        az = F[i, 2] * im + gz
         acc[i, 0] = ax
         acc[i, 1] = ay
         acc[i, 2] = az
@@ -626,39 +803,39 @@ def _gather_kick(rot, n_flow, params, pf, ptj, rev_start, rev_pair, acc_row, tq_
         vel[i, 1] = vy
         vel[i, 2] = vz
         if rot:
-            tx = tq_row[i, 0]
-            ty = tq_row[i, 1]
-            tz = tq_row[i, 2]
-            for q in range(rev_start[i], rev_start[i + 1]):
-                k = rev_pair[q]
-                tx += ptj[k, 0]
-                ty += ptj[k, 1]
-                tz += ptj[k, 2]
             ii = inv_inertia[i]
-            alpha[i, 0] = tx * ii
-            alpha[i, 1] = ty * ii
-            alpha[i, 2] = tz * ii
-            omega[i, 0] = omega[i, 0] + kick * alpha[i, 0]
-            omega[i, 1] = omega[i, 1] + kick * alpha[i, 1]
-            omega[i, 2] = omega[i, 2] + kick * alpha[i, 2]
-        # the next drift, as _kick_drift will compute it
+            for c in range(3):
+                a = T[i, c] * ii
+                alpha[i, c] = a
+                omega[i, c] = omega[i, c] + kick * a
         ex = pos[i, 0] + dt * (vx + h * ax) - x_ref[i, 0]
         ey = pos[i, 1] + dt * (vy + h * ay) - x_ref[i, 1]
         ez = pos[i, 2] + dt * (vz + h * az) - x_ref[i, 2]
         disp2[i] = ex * ex + ey * ey + ez * ez
 
 
-@njit(cache=True)
-def _forces(model, pos, vel, omega, radius, n_flow, params, nl_start, nl_j, hist, wall_hist,
-            pf, pti, ptj, acc_row, tq_row, wall_f, ovr, ovk):
+@njit(cache=True, error_model="numpy")
+def _forces(model, serial, store, pos, vel, omega, radius, n_flow, params, nl_start, nl_j, hist, wall_hist,
+            pf, pti, ptj, touch, rev_start, rev_pair, F, T, wall_f, wall_t, ovr, ovk):
+    """Total contact force F and torque T of every flowing particle (see _forces_normal)."""
     if model == MODEL_NORMAL:
-        _forces_normal(pos, vel, radius, n_flow, params, nl_start, nl_j, pf, acc_row, wall_f, ovr, ovk)
+        if serial:
+            _forces_normal_serial(store, pos, vel, radius, n_flow, params, nl_start, nl_j, pf, F, wall_f, ovr, ovk)
+        else:
+            _forces_normal_rows(pos, vel, radius, n_flow, params, nl_start, nl_j, pf, touch, wall_f, ovr, ovk)
+            _gather(False, n_flow, nl_start, pf, pti, ptj, touch, rev_start, rev_pair, wall_f, wall_t, F, T)
     else:
-        _forces_rot(model, pos, vel, omega, radius, n_flow, params, nl_start, nl_j, hist, wall_hist,
-                    pf, pti, ptj, acc_row, tq_row, wall_f, ovr, ovk)
+        fric = model == MODEL_FRICTION
+        if serial:
+            _forces_rot_serial(store, fric, pos, vel, omega, radius, n_flow, params, nl_start, nl_j, hist, wall_hist,
+                               pf, F, T, wall_f, wall_t, ovr, ovk)
+        else:
+            _forces_rot_rows(fric, pos, vel, omega, radius, n_flow, params, nl_start, nl_j, hist, wall_hist,
+                             pf, pti, ptj, touch, wall_f, wall_t, ovr, ovk)
+            _gather(True, n_flow, nl_start, pf, pti, ptj, touch, rev_start, rev_pair, wall_f, wall_t, F, T)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _checks(n_flow, params, pos, radius, nl_start, nl_j, ovr, ovk, disp2, istate, info):
     """Serial checks after a step: overlap, non-finite, lost particles, next rebuild."""
     maxov = params[P_MAXOV]
@@ -699,24 +876,26 @@ def _checks(n_flow, params, pos, radius, nl_start, nl_j, ovr, ovk, disp2, istate
     return OK
 
 
-@njit(cache=True)
-def prime(model, pos, vel, omega, radius, inv_mass, inv_inertia, n_flow, params,
-          nl_start, nl_j, hist, wall_hist, rev_start, rev_pair, pf, pti, ptj, acc_row, tq_row,
-          wall_f, ovr, ovk, acc, alpha, x_ref, disp2, istate, info):
+@njit(cache=True, error_model="numpy")
+def prime(model, serial, pos, vel, omega, radius, inv_mass, inv_inertia, n_flow, params,
+          nl_start, nl_j, hist, wall_hist, rev_start, rev_pair, pf, pti, ptj, touch, F, T,
+          wall_f, wall_t, ovr, ovk, acc, alpha, x_ref, disp2, istate, info):
     """Forces and accelerations of the current state (no kick), before the first step."""
-    _forces(model, pos, vel, omega, radius, n_flow, params, nl_start, nl_j, hist, wall_hist,
-            pf, pti, ptj, acc_row, tq_row, wall_f, ovr, ovk)
-    _gather_kick(model != MODEL_NORMAL, n_flow, params, pf, ptj, rev_start, rev_pair, acc_row, tq_row,
-                 inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2, 0.0)
+    _forces(model, serial, True, pos, vel, omega, radius, n_flow, params, nl_start, nl_j, hist, wall_hist,
+            pf, pti, ptj, touch, rev_start, rev_pair, F, T, wall_f, wall_t, ovr, ovk)
+    _finish(model != MODEL_NORMAL, n_flow, params, F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha,
+            x_ref, disp2, 0.0)
     return _checks(n_flow, params, pos, radius, nl_start, nl_j, ovr, ovk, disp2, istate, info)
 
 
-@njit(cache=True)
-def run_steps(n_steps, model, pos, vel, omega, radius, inv_mass, inv_inertia, n_flow, n_total, params,
+@njit(cache=True, error_model="numpy")
+def run_steps(n_steps, model, serial, pos, vel, omega, radius, inv_mass, inv_inertia, n_flow, n_total, params,
               nl_start, nl_j, hist, wall_hist, rev_start, rev_pair, scratch_start, scratch_j, scratch_hist,
-              pf, pti, ptj, acc_row, tq_row, wall_f, ovr, ovk, acc, alpha, x_ref, disp2, istate, info):
+              pf, pti, ptj, touch, F, T, wall_f, wall_t, ovr, ovk, acc, alpha, x_ref, disp2, istate, info):
     """Advance ``n_steps`` Velocity-Verlet steps. Returns (status, steps done).
 
+    ``serial`` (one thread) sums forces by Newton's third law; otherwise pair forces are stored
+    and gathered per particle. Both give the same bytes.
     On TABLE_FULL the state is at a step boundary and untouched: grow the table, call again.
     """
     dt = params[P_DT]
@@ -747,10 +926,10 @@ def run_steps(n_steps, model, pos, vel, omega, radius, inv_mass, inv_inertia, n_
                 info[1] = wi
                 return TOO_FAST, s
         _kick_drift(rot, pos, vel, omega, acc, alpha, n_flow, dt)
-        _forces(model, pos, vel, omega, radius, n_flow, params, nl_start, nl_j, hist, wall_hist,
-                pf, pti, ptj, acc_row, tq_row, wall_f, ovr, ovk)
-        _gather_kick(rot, n_flow, params, pf, ptj, rev_start, rev_pair, acc_row, tq_row,
-                     inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2, 0.5 * dt)
+        _forces(model, serial, s == n_steps - 1, pos, vel, omega, radius, n_flow, params, nl_start, nl_j,
+                hist, wall_hist, pf, pti, ptj, touch, rev_start, rev_pair, F, T, wall_f, wall_t, ovr, ovk)
+        _finish(rot, n_flow, params, F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2,
+                0.5 * dt)
         istate[I_STEP] += 1
         st = _checks(n_flow, params, pos, radius, nl_start, nl_j, ovr, ovk, disp2, istate, info)
         if st != OK:
@@ -758,7 +937,7 @@ def run_steps(n_steps, model, pos, vel, omega, radius, inv_mass, inv_inertia, n_
     return OK, n_steps
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def contact_list(pos, radius, n_flow, params, nl_start, nl_j, pf, wall_f):
     """Touching pairs of the current state: (i, j, force on i from j, r_i - r_j); wall j = -1."""
     L = params[P_L]
@@ -831,7 +1010,7 @@ def contact_list(pos, radius, n_flow, params, nl_start, nl_j, pf, wall_f):
     return ci, cj, cf, cb
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def relax_overlaps(pos, radius, n_flow, n_total, L, W, wall, wz, tol, max_iter):
     """Push overlapping particles apart (no dynamics) until every overlap < tol * smaller diameter.
 

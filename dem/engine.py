@@ -21,7 +21,7 @@ MODEL_CODES = {"normal": K.MODEL_NORMAL, "tangential-dissipation": K.MODEL_TDISS
 
 # names of the arrays that make up the state (saved in checkpoints)
 STATE_ARRAYS = ("pos", "vel", "omega", "acc", "alpha", "x_ref", "disp2", "wall_hist", "wall_f",
-                "acc_row", "tq_row", "ovr", "ovk")
+                "wall_t", "F", "T", "ovr", "ovk")
 
 
 class Engine:
@@ -94,8 +94,9 @@ class Engine:
         self.disp2 = np.zeros(nf)
         self.wall_hist = np.zeros((nf, 3))
         self.wall_f = np.zeros((nf, 3))
-        self.acc_row = np.zeros((nf, 3))
-        self.tq_row = np.zeros((nf, 3))
+        self.F = np.zeros((nf, 3))       # total contact force on each flowing particle
+        self.T = np.zeros((nf, 3))       # total contact torque
+        self.wall_t = np.zeros((nf, 3))
         self.ovr = np.zeros(nf)
         self.ovk = np.zeros(nf, np.int64)
         self.istate = np.zeros(K.N_ISTATE, np.int64)
@@ -115,7 +116,7 @@ class Engine:
         fric = self.model_code == K.MODEL_FRICTION
         old = {}
         if keep:
-            old = {n: getattr(self, n)[:keep].copy() for n in ("nl_j", "hist", "pf", "pti", "ptj")}
+            old = {n: getattr(self, n)[:keep].copy() for n in ("nl_j", "hist", "pf", "pti", "ptj", "touch")}
         self.cap = int(cap)
         self.nl_j = np.zeros(cap, np.int64)
         self.rev_pair = np.zeros(cap, np.int64)
@@ -123,6 +124,7 @@ class Engine:
         self.hist = np.zeros((cap if fric else 1, 3))
         self.scratch_hist = np.zeros((cap if fric else 1, 3))
         self.pf = np.zeros((cap, 3))
+        self.touch = np.zeros(cap, np.bool_)
         self.pti = np.zeros((cap if rot else 1, 3))
         self.ptj = np.zeros((cap if rot else 1, 3))
         for n, a in old.items():
@@ -145,11 +147,18 @@ class Engine:
         raise ContactTableFull(f"neighbour table: could not grow to {int(self.info[0])} pairs")
 
     def _prime(self):
-        st = K.prime(self.model_code, self.pos, self.vel, self.omega, self.radius, self.inv_mass,
-                     self.inv_inertia, self.n_flow, self.params, self.nl_start, self.nl_j, self.hist,
-                     self.wall_hist, self.rev_start, self.rev_pair, self.pf, self.pti, self.ptj,
-                     self.acc_row, self.tq_row, self.wall_f, self.ovr, self.ovk, self.acc, self.alpha,
-                     self.x_ref, self.disp2, self.istate, self.info)
+        import numba
+
+        before = numba.get_num_threads()
+        numba.set_num_threads(self._threads())
+        try:
+            st = K.prime(self.model_code, self._threads() == 1, self.pos, self.vel, self.omega, self.radius,
+                         self.inv_mass, self.inv_inertia, self.n_flow, self.params, self.nl_start, self.nl_j,
+                         self.hist, self.wall_hist, self.rev_start, self.rev_pair, self.pf, self.pti, self.ptj,
+                         self.touch, self.F, self.T, self.wall_f, self.wall_t, self.ovr, self.ovk, self.acc,
+                         self.alpha, self.x_ref, self.disp2, self.istate, self.info)
+        finally:
+            numba.set_num_threads(before)
         self._raise(st)
 
     # ------------------------------------------------------------------ stepping
@@ -186,13 +195,13 @@ class Engine:
     def _step(self, n):
         left = int(n)
         while left > 0:
-            st, done = K.run_steps(left, self.model_code, self.pos, self.vel, self.omega, self.radius,
-                                   self.inv_mass, self.inv_inertia, self.n_flow, self.n_total, self.params,
-                                   self.nl_start, self.nl_j, self.hist, self.wall_hist, self.rev_start,
-                                   self.rev_pair, self.scratch_start, self.scratch_j, self.scratch_hist,
-                                   self.pf, self.pti, self.ptj, self.acc_row, self.tq_row, self.wall_f,
-                                   self.ovr, self.ovk, self.acc, self.alpha, self.x_ref, self.disp2,
-                                   self.istate, self.info)
+            st, done = K.run_steps(left, self.model_code, self._threads() == 1, self.pos, self.vel, self.omega,
+                                   self.radius, self.inv_mass, self.inv_inertia, self.n_flow, self.n_total,
+                                   self.params, self.nl_start, self.nl_j, self.hist, self.wall_hist,
+                                   self.rev_start, self.rev_pair, self.scratch_start, self.scratch_j,
+                                   self.scratch_hist, self.pf, self.pti, self.ptj, self.touch, self.F, self.T,
+                                   self.wall_f, self.wall_t, self.ovr, self.ovk, self.acc, self.alpha,
+                                   self.x_ref, self.disp2, self.istate, self.info)
             left -= done
             if st == K.TABLE_FULL:
                 self._grow(self.info[0])
@@ -277,7 +286,7 @@ class Engine:
         m = int(self.nl_start[self.n_flow])
         d = {n: getattr(self, n) for n in STATE_ARRAYS}
         d.update(istate=self.istate, nl_start=self.nl_start, nl_j=self.nl_j[:m], hist=self.hist[:m] if
-                 self.model_code == K.MODEL_FRICTION else self.hist[:0], pf=self.pf[:m],
+                 self.model_code == K.MODEL_FRICTION else self.hist[:0], pf=self.pf[:m], touch=self.touch[:m],
                  pti=self.pti[:m] if self.model_code != K.MODEL_NORMAL else self.pti[:0],
                  ptj=self.ptj[:m] if self.model_code != K.MODEL_NORMAL else self.ptj[:0])
         return d
@@ -294,6 +303,7 @@ class Engine:
         if self.model_code == K.MODEL_FRICTION:
             self.hist[:m] = d["hist"]
         self.pf[:m] = d["pf"]
+        self.touch[:m] = d["touch"]
         if self.model_code != K.MODEL_NORMAL:
             self.pti[:m] = d["pti"]
             self.ptj[:m] = d["ptj"]
