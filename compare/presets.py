@@ -141,17 +141,18 @@ def _quick():
     # PROVISIONAL (issue 7 sets these from the trade study; docs/reproduce.md says why):
     # the authors' as-run contact law (t_c = 0.0287, r_c = 0.38, mu 0.8: 5.7x fewer steps
     # than the caption's t_c = 0.005) with dt = t_c / 25 (the paper: t_c / 50), a 10 x 5 d_s
-    # box (the paper: 83.3 x 5) holding a third of the paper's depth (200 small particles:
-    # ~7 d_s instead of ~22 d_s), the overlap-free mixed start, run to t = 400.
+    # box (the paper: 83.3 x 5) holding about half the paper's depth (270 small particles:
+    # ~10 d_s instead of ~22 d_s; 200, ~7 d_s, arrests at some ratios: h_stop), the
+    # overlap-free mixed start, run to t = 400.
     base = dem.Scene.paper_as_run(
         2.0,
-        particles={"n_small": 200, "phi0": 0.5},
+        particles={"n_small": 270, "phi0": 0.5},
         box={"length": 10.0, "width": 5.0, "inclination": 25.0},
         time={"dt_over_tc": 0.04, "t_end": 400.0, "output_interval": 4.0, "checkpoint_interval": 50.0},
         start={"kind": "mixed", "solid_fraction": 0.2},
     )
     return Preset("quick", base, summary=(
-        "PROVISIONAL quick preset: 10 x 5 d_s box, 200 small particles (a third of the paper's "
+        "PROVISIONAL quick preset: 10 x 5 d_s box, 270 small particles (about half the paper's "
         "depth), the as-run contact law (t_c 0.0287, r_c 0.38, mu 0.8) with dt = t_c/25, mixed "
         "start, t = 400"),
         snapshot_times=(4.0, 40.0, 400.0))

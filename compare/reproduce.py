@@ -42,7 +42,10 @@ RESULT_COLUMNS = ("size_ratio", "peclet", "peclet_ci_low", "peclet_ci_high", "pe
                   "phi0", "base", "surface", "dense_surface", "steady_time")
 #: Further columns, after those: the dense-layer interval and phi0, the flags, the run's facts.
 EXTRA_COLUMNS = ("peclet_dense_ci_low", "peclet_dense_ci_high", "phi0_dense", "window_start",
-                 "window_end", "t_end", "steady", "fitted", "status", "note", "run")
+                 "window_end", "t_end", "velocity", "steady", "fitted", "status", "note", "run")
+#: Below this mean down-slope speed over the window [sqrt(g d_s)] a run counts as arrested:
+#: a pile at rest has still centres of mass, which is not the steady flow eq. (7) describes.
+ARRESTED_SPEED = 0.05
 
 RUNS_DIR = "runs"
 
@@ -115,7 +118,8 @@ def analyse_profiles(profiles, preset, *, size_ratio=None, name="", fit_unsteady
     Returns
     -------
     RunAnalysis
-        ``row["status"]``: ``"ok"``, ``"not steady"`` (not fitted), ``"not steady, fitted"``.
+        ``row["status"]``: ``"ok"``, ``"not steady"`` (not fitted), ``"not steady, fitted"``,
+        ``"arrested"`` (the flow stopped: mean speed < :data:`ARRESTED_SPEED`; not fitted).
         The bounds (b, s_f, s_d) are filled in every case, from the last quarter when not steady.
     """
     from compare.bounds import flow_bounds
@@ -141,7 +145,14 @@ def analyse_profiles(profiles, preset, *, size_ratio=None, name="", fit_unsteady
         window = tuple(float(v) for v in st.window)
     else:
         window = (float(t[0] + 0.75 * (t[-1] - t[0])), float(t[-1]))
-    row.update(steady=bool(steady), steady_time=float(st.t_steady) if steady else math.nan,
+    speed = _mean_speed(profiles, window)
+    arrested = bool(speed < ARRESTED_SPEED)
+    if steady and arrested:
+        steady = False
+        reason = (f"arrested: the mean down-slope velocity over t = {window[0]:g} .. {window[1]:g} "
+                  f"is {speed:.3g} sqrt(g d_s) (< {ARRESTED_SPEED:g}): the flow stopped, its centres of "
+                  "mass are still because nothing moves")
+    row.update(steady=bool(steady), steady_time=float(st.t_steady) if steady else math.nan, velocity=speed,
                window_start=window[0], window_end=window[1], t_end=float(t[-1]), note=reason)
     out = RunAnalysis(row=row, profiles=profiles, steady=st)
     if steady or fit_unsteady:
@@ -153,14 +164,26 @@ def analyse_profiles(profiles, preset, *, size_ratio=None, name="", fit_unsteady
             if fit is not None:
                 row.update(zip(cols, (fit.peclet, fit.ci95[0], fit.ci95[1], fit.phi0)))
         row["fitted"] = res["f"] is not None
-        row["status"] = "ok" if steady else "not steady, fitted"
+        row["status"] = "ok" if steady else ("arrested, fitted" if arrested else "not steady, fitted")
     else:
         out.average = time_average(profiles, *window)
         out.bounds = flow_bounds(out.average, kappa=preset.kappa)
-        row["status"] = "not steady"
+        row["status"] = "arrested" if arrested else "not steady"
     b = out.bounds
     row.update(base=float(b.b), surface=float(b.s_f), dense_surface=float(b.s_d))
     return out
+
+
+def _mean_speed(profiles, window):
+    """Volume-weighted mean down-slope velocity over the window [sqrt(g d_s)] (NaN without it)."""
+    if "velocity_x" not in profiles or "volume" not in profiles:
+        return math.nan
+    sel = profiles.sel(t=slice(*window))
+    if sel.sizes["t"] == 0:
+        return math.nan
+    vol = sel["volume"].fillna(0.0)
+    total = float(vol.sum())
+    return float((sel["velocity_x"].fillna(0.0) * vol).sum()) / total if total > 0 else math.nan
 
 
 def analyse_run(run_dir, preset, *, size_ratio=None, name="", fit_unsteady=False):
