@@ -6,6 +6,8 @@ _LAZY = {
     "fit_peclet": "compare.fit", "fit_saturation": "compare.fit", "fit_profiles": "compare.fit",
     "steady_state": "compare.steady", "steady_window": "compare.steady",
     "NotSteadyError": "compare.steady",
+    "fit_transient": "compare.fit_transient", "transient_profiles": "compare.fit_transient",
+    "TransientFit": "compare.fit_transient", "NotIdentifiableError": "compare.fit_transient",
 }
 
 

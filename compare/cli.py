@@ -157,12 +157,29 @@ def _add_fit(sub):
     p.add_argument("--dz", type=float, default=0.1, help="grid spacing, d_s (default 0.1)")
     p.add_argument("--force", action="store_true", help="fit the last quarter even if not steady")
     p.add_argument("--out-dir", default=None, help="figure folder (default RUN_DIR/figures)")
+    p.add_argument("--transient", action="store_true",
+                   help="fit S_r and D_r jointly to the transient (eq. 6) instead: each profile "
+                        "scaled by its own base and surface; --window is then the fitted time range")
+    p.add_argument("--max-profiles", type=int, default=20,
+                   help="--transient: at most this many profiles, evenly spread (default 20)")
+    p.add_argument("--scaling", choices=("f", "d"), default="f",
+                   help="--transient: surface s_f (eq. 11) or s_d (eq. 12) (default f)")
+    p.add_argument("--phi-initial", type=float, default=None,
+                   help="--transient: uniform phi at the first time (a well-mixed start); "
+                        "default: the first profile")
 
 
 def _run_fit(args):
     from compare.fit import fit_command
     from compare.steady import NotSteadyError
 
+    if args.transient:
+        from compare.fit_transient import transient_command
+
+        transient_command(args.run_dir, window=args.window, max_profiles=args.max_profiles,
+                          scaling=args.scaling, phi_initial=args.phi_initial, kappa=args.kappa,
+                          width=args.width, dz=args.dz, out_dir=args.out_dir)
+        return
     try:
         fit_command(args.run_dir, window=args.window, n_blocks=args.n_blocks, kappa=args.kappa,
                     width=args.width, dz=args.dz, force=args.force, out_dir=args.out_dir)

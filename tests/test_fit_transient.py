@@ -1,0 +1,146 @@
+"""Joint fit of S_r and D_r to transient profiles (eq. 6): recovery, refusals, scaling."""
+
+import functools
+import math
+
+import numpy as np
+import pytest
+import xarray as xr
+from scipy.ndimage import gaussian_filter1d
+
+from compare.fit_transient import (NotIdentifiableError, _fd_jacobian, _Model, fit_transient,
+                                   plot_transient, transient_profiles)
+from continuum import cell_centres, solve, steady_profile
+
+S_TRUE, D_TRUE = 7.35, 1.0
+TIMES = np.array([0.0, 0.03, 0.08, 0.16, 0.3, 0.55])
+Z = np.linspace(0.01, 0.99, 50)
+ELL = 2.0  # noise correlation, in points (Gaussian smoothing, as coarse-graining makes)
+
+
+def noisy(clean, sd, seed):
+    rng = np.random.default_rng(seed)
+    e = np.array([gaussian_filter1d(rng.normal(0, 1, clean.shape[1] + 40), ELL, mode="wrap")[20:-20]
+                  for _ in range(clean.shape[0])])
+    return clean + e / e.std() * sd
+
+
+@functools.lru_cache(maxsize=None)
+def clean_truth(phi0):
+    """continuum.solve, finer than the fit's model (nz = 100, time_tol = 3e-5), on Z."""
+    truth = solve(S_TRUE, D_TRUE, phi0, TIMES, nz=100, time_tol=3e-5)
+    return np.array([np.interp(Z, truth.z.values, row) for row in truth.values])
+
+
+def synthetic(phi0, sd, seed):
+    """Profiles of eq. (6) plus coarse-grained-like noise of standard deviation sd."""
+    clean = clean_truth(phi0)
+    dz = Z[1] - Z[0]
+    return xr.DataArray(noisy(clean, sd, seed), dims=("t", "z"), coords={"t": TIMES, "z": Z},
+                        attrs={"correlation_length": ELL * dz})
+
+
+FIT = {"nz": 48, "time_tol": 3e-3}  # cheap model; the fit extrapolates its time error away
+
+
+@pytest.fixture(scope="module", params=[0.5, 0.3], ids=["phi0=0.5, from the first profile",
+                                                         "phi0=0.3, well-mixed start given"])
+def fitted(request):
+    phi0 = request.param
+    data = synthetic(phi0, 0.003, seed=int(phi0 * 10))
+    # phi0 = 0.5: the default, started from the (noisy) first profile, whose noise the fit
+    # propagates; phi0 = 0.3: started from the known well-mixed state (docs/transient.md)
+    return phi0, fit_transient(data, phi_initial=None if phi0 == 0.5 else phi0, **FIT)
+
+
+def test_recovers_S_r_and_D_r_within_2_percent_with_covering_intervals(fitted):
+    phi0, fit = fitted
+    assert fit.S_r == pytest.approx(S_TRUE, rel=0.02)
+    assert fit.D_r == pytest.approx(D_TRUE, rel=0.02)
+    assert fit.ci95_S_r[0] <= S_TRUE <= fit.ci95_S_r[1]
+    assert fit.ci95_D_r[0] <= D_TRUE <= fit.ci95_D_r[1]
+    assert fit.ci95_peclet[0] <= S_TRUE / D_TRUE <= fit.ci95_peclet[1]
+    assert fit.peclet == pytest.approx(fit.S_r / fit.D_r)
+    # correlated points: the honest interval is wider than the one for independent points
+    assert (fit.ci95_S_r[1] - fit.ci95_S_r[0]) > (fit.ci95_iid_S_r[1] - fit.ci95_iid_S_r[0])
+    assert fit.noise["sigma"] == pytest.approx(0.003, rel=0.3)
+    assert fit.model.dims == ("t", "z") and fit.model.shape == fit.phi.shape
+    assert fit.residuals.sizes["t"] == TIMES.size - 1
+    assert float(np.sqrt((fit.residuals ** 2).mean())) < 0.005
+
+
+def test_plot(fitted, tmp_path):
+    import matplotlib.pyplot as plt
+
+    _, fit = fitted
+    fig = plot_transient(fit, tmp_path / "transient.png", n_times=4)
+    assert (tmp_path / "transient.png").stat().st_size > 1000
+    plt.close(fig)
+
+
+def cheap(phi0=0.5):
+    """Profiles that look transient (eq. 7 at growing P_s), for tests that never fit."""
+    clean = np.array([steady_profile(Z, phi0, p) for p in np.linspace(0.0, 7.0, TIMES.size)])
+    return xr.DataArray(noisy(clean, 0.003, 1), dims=("t", "z"), coords={"t": TIMES, "z": Z})
+
+
+def test_single_profile_is_refused():
+    data = cheap().isel(t=[2])
+    with pytest.raises(NotIdentifiableError, match="one profile cannot identify"):
+        fit_transient(data, **FIT)
+
+
+def test_steady_profiles_are_refused():
+    clean = np.tile(steady_profile(Z, 0.5, S_TRUE / D_TRUE), (5, 1))
+    data = xr.DataArray(noisy(clean, 0.01, 3), dims=("t", "z"),
+                        coords={"t": np.arange(5.0), "z": Z})
+    with pytest.raises(NotIdentifiableError, match="do not change in time beyond the noise"):
+        fit_transient(data, **FIT)
+
+
+def test_bad_input_names_the_argument():
+    data = cheap()
+    with pytest.raises(ValueError, match="phi.z"):
+        fit_transient(data.assign_coords(z=Z * 2), **FIT)
+    with pytest.raises(ValueError, match="nz = 3"):
+        fit_transient(data, nz=3)
+    with pytest.raises(ValueError, match="dims"):
+        fit_transient(data.rename(z="zhat"))
+    with pytest.raises(ValueError, match="phi_initial"):
+        fit_transient(data, phi_initial=np.ones(7))
+    with pytest.raises(ValueError, match="t_initial"):
+        fit_transient(data, t_initial=0.1)
+
+
+def test_jacobian_from_the_time_scaling_matches_differences():
+    """d phi / d log S_r at fixed P_s = (t - t0) d phi / dt (eq. 6 is invariant under time scaling)."""
+    zc = cell_centres(32)
+    m = _Model(np.full(32, 0.5), 0.0, np.array([0.05, 0.2]), Z, 32, 1e-3, "auto")
+    x = np.array([math.log(S_TRUE), math.log(D_TRUE)])
+    ja, jf = m.jacobian(x, 1e-3), _fd_jacobian(m, x, 1e-3)
+    assert zc.size == 32
+    for p in range(2):  # differ by the time-discretisation error (first order)
+        assert np.linalg.norm(ja[:, p] - jf[:, p]) < 0.06 * np.linalg.norm(jf[:, p])
+
+
+def test_transient_profiles_scale_each_time_by_its_own_bounds():
+    """A surface that falls with time (compaction) must not change phi(zhat)."""
+    z = np.arange(-2.0, 30.0, 0.1)
+    times = np.array([0.0, 10.0, 20.0])
+    surf = np.array([25.0, 23.0, 21.0])
+    shape = lambda zh: 0.2 + 0.6 * zh  # noqa: E731
+    phi, stress = [], []
+    for s in surf:
+        zh = np.clip(z / s, 0, 1)
+        phi.append(shape(zh))
+        stress.append(np.clip(s - z, 0, None) * np.where(z >= 0, 1.0, 0.0) + np.where(z < 0, s, 0.0))
+    ds = xr.Dataset({"phi": (("t", "z"), np.array(phi)), "stress_zz": (("t", "z"), np.array(stress))},
+                    coords={"t": times, "z": z}, attrs={"width": 0.5})
+    out = transient_profiles(ds, n_points=40)
+    assert out.dims == ("t", "z") and out.sizes["z"] == 40
+    np.testing.assert_allclose(out.s.values, surf, atol=0.15)
+    for i in range(times.size):
+        np.testing.assert_allclose(out.values[i], shape(out.z.values), atol=0.02)
+    assert out.attrs["correlation_length"] == pytest.approx(0.5 / np.mean(surf), rel=0.02)
+    with pytest.raises(ValueError, match="scaling"):
+        transient_profiles(ds, scaling="x")
