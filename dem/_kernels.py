@@ -27,9 +27,15 @@ Status codes: see ``OK`` ... below; ``info`` (float64 array) carries the details
 from __future__ import annotations
 
 import math
+import os
 
-import numpy as np
-from numba import njit, prange
+# OpenMP threads that spin long at each barrier stall badly when the cores are shared (measured
+# 10x slower on 2 threads on a loaded 2-core machine); spin briefly, then sleep. Must be set
+# before libgomp loads (the first parallel call); a value set by the user wins.
+os.environ.setdefault("GOMP_SPINCOUNT", "1000")
+
+import numpy as np  # noqa: E402
+from numba import njit, prange  # noqa: E402
 
 OK = 0
 TABLE_FULL = 1        # info[0] = rows needed in the neighbour table

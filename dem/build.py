@@ -10,8 +10,8 @@ Flowing particles start in a slab above the base at solid fraction ``start.solid
 - ``random``: independent uniform positions, no overlap check (the paper); the overlaps are
   then pushed apart geometrically (:func:`dem._kernels.relax_overlaps`) so the run does not
   start with an 'explosion' whose overlaps our dt check would refuse.
-- ``mixed``: random sequential insertion without overlap; the species of each next particle
-  drawn in proportion to how many of each are left (well mixed).
+- ``mixed``: random sequential insertion without overlap, large particles first, each uniform
+  over the whole slab (well mixed), as the LAMMPS reference scene (gen_init.py) does.
 - ``segregated``: the same, all small particles in the lower part of the slab, large above.
 """
 
@@ -144,6 +144,10 @@ def build(scene) -> ParticleSet:
             else:
                 ns_left -= 1
 
+    if kind != "random":
+        # insert the large particles first (positions are uniform in their slab either way, so the
+        # mixture stays well mixed); late large ones would not find room at solid fraction 0.3
+        order = [o for o in order if o[0] == 1] + [o for o in order if o[0] == 0]
     pos = np.empty((ns + nl, 3))
     diam = np.empty(ns + nl)
     spec = np.empty(ns + nl, np.int8)
