@@ -119,3 +119,27 @@ def test_other_starts(kind):
     sim = dem.Simulation(scene)
     sim.step(200)
     assert np.all(np.isfinite(sim.positions))
+
+
+def test_faults_are_named_errors():
+    scene = dem.Scene.tiny(n_small=60)
+    sim = dem.Simulation(scene)
+    sim.positions[0, 2] = -5.0  # below the base and the wall
+    with pytest.raises(dem.ParticleLost, match="left through the base"):
+        sim.step(1)
+    sim = dem.Simulation(scene)
+    sim.velocities[3, 0] = np.nan
+    with pytest.raises(dem.NonFiniteState, match="particle 3"):
+        sim.step(1)
+
+
+def test_a_full_neighbour_table_grows_without_changing_the_result():
+    scene = dem.Scene.tiny(n_small=100)
+    a = dem.Simulation(scene)
+    b = dem.Simulation(scene)
+    m = int(b.engine.nl_start[-1])
+    b.engine._alloc(m, keep=m)  # no room to spare: the next rebuild must grow it
+    a.step(4000)
+    b.step(4000)
+    assert b.engine.cap > m
+    assert a.positions.tobytes() == b.positions.tobytes()
