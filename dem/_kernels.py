@@ -722,9 +722,79 @@ def _forces_rot_rows(fric, pos, vel, omega, radius, n_flow, params, nl_start, nl
         ovk[i] = wk
 
 
+# ----------------------------------------------------------------------------- integration
 @njit(cache=True, error_model="numpy", parallel=True)
-def _gather(rot, n_flow, nl_start, pf, pti, ptj, touch, rev_start, rev_pair, wall_f, wall_t, F, T):
-    """Per-particle sums of the stored pair forces, in the serial path's order (see _forces_normal)."""
+def _kick_drift(rot, pos, vel, omega, acc, alpha, n_flow, dt):
+    h = 0.5 * dt
+    for i in prange(n_flow):
+        for c in range(3):
+            v = vel[i, c] + h * acc[i, c]
+            vel[i, c] = v
+            pos[i, c] = pos[i, c] + dt * v
+        if rot:
+            for c in range(3):
+                omega[i, c] = omega[i, c] + h * alpha[i, c]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _finish_one(rot, i, fx, fy, fz, tx, ty, tz, dt, h, gx, gy, gz, inv_mass, inv_inertia, pos, vel, omega,
+                acc, alpha, x_ref, disp2, kick):
+    im = inv_mass[i]
+    ax = fx * im + gx
+    ay = fy * im + gy
+    az = fz * im + gz
+    acc[i, 0] = ax
+    acc[i, 1] = ay
+    acc[i, 2] = az
+    vx = vel[i, 0] + kick * ax
+    vy = vel[i, 1] + kick * ay
+    vz = vel[i, 2] + kick * az
+    vel[i, 0] = vx
+    vel[i, 1] = vy
+    vel[i, 2] = vz
+    if rot:
+        ii = inv_inertia[i]
+        a = tx * ii
+        alpha[i, 0] = a
+        omega[i, 0] = omega[i, 0] + kick * a
+        a = ty * ii
+        alpha[i, 1] = a
+        omega[i, 1] = omega[i, 1] + kick * a
+        a = tz * ii
+        alpha[i, 2] = a
+        omega[i, 2] = omega[i, 2] + kick * a
+    ex = pos[i, 0] + dt * (vx + h * ax) - x_ref[i, 0]
+    ey = pos[i, 1] + dt * (vy + h * ay) - x_ref[i, 1]
+    ez = pos[i, 2] + dt * (vz + h * az) - x_ref[i, 2]
+    disp2[i] = ex * ex + ey * ey + ez * ez
+
+
+@njit(cache=True, error_model="numpy", parallel=True)
+def _finish(rot, n_flow, params, F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2, kick):
+    """Accelerations from the total forces, the closing half kick, and the next drift's displacement.
+
+    disp2[i] = |x_i(next step) - x_ref_i|^2, computed exactly as _kick_drift will, decides
+    the next rebuild.
+    """
+    dt = params[P_DT]
+    h = 0.5 * dt
+    gx = params[P_GX]
+    gy = params[P_GY]
+    gz = params[P_GZ]
+    for i in prange(n_flow):
+        _finish_one(rot, i, F[i, 0], F[i, 1], F[i, 2], T[i, 0], T[i, 1], T[i, 2], dt, h, gx, gy, gz,
+                    inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2, kick)
+
+
+@njit(cache=True, error_model="numpy", parallel=True)
+def _gather_finish(rot, n_flow, params, nl_start, pf, pti, ptj, touch, rev_start, rev_pair, wall_f, wall_t,
+                   F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2, kick):
+    """_gather and _finish in one pass over the particles (the threaded path)."""
+    dt = params[P_DT]
+    h = 0.5 * dt
+    gx = params[P_GX]
+    gy = params[P_GY]
+    gz = params[P_GZ]
     for i in prange(n_flow):
         fx = 0.0
         fy = 0.0
@@ -766,70 +836,21 @@ def _gather(rot, n_flow, nl_start, pf, pti, ptj, touch, rev_start, rev_pair, wal
         F[i, 0] = fx
         F[i, 1] = fy
         F[i, 2] = fz
-
-
-# ----------------------------------------------------------------------------- integration
-@njit(cache=True, error_model="numpy", parallel=True)
-def _kick_drift(rot, pos, vel, omega, acc, alpha, n_flow, dt):
-    h = 0.5 * dt
-    for i in prange(n_flow):
-        for c in range(3):
-            v = vel[i, c] + h * acc[i, c]
-            vel[i, c] = v
-            pos[i, c] = pos[i, c] + dt * v
-        if rot:
-            for c in range(3):
-                omega[i, c] = omega[i, c] + h * alpha[i, c]
-
-
-@njit(cache=True, error_model="numpy", parallel=True)
-def _finish(rot, n_flow, params, F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2, kick):
-    """Accelerations from the total forces, the closing half kick, and the next drift's displacement.
-
-    disp2[i] = |x_i(next step) - x_ref_i|^2, computed exactly as _kick_drift will, decides
-    the next rebuild.
-    """
-    dt = params[P_DT]
-    h = 0.5 * dt
-    gx = params[P_GX]
-    gy = params[P_GY]
-    gz = params[P_GZ]
-    for i in prange(n_flow):
-        im = inv_mass[i]
-        ax = F[i, 0] * im + gx
-        ay = F[i, 1] * im + gy
-        az = F[i, 2] * im + gz
-        acc[i, 0] = ax
-        acc[i, 1] = ay
-        acc[i, 2] = az
-        vx = vel[i, 0] + kick * ax
-        vy = vel[i, 1] + kick * ay
-        vz = vel[i, 2] + kick * az
-        vel[i, 0] = vx
-        vel[i, 1] = vy
-        vel[i, 2] = vz
-        if rot:
-            ii = inv_inertia[i]
-            for c in range(3):
-                a = T[i, c] * ii
-                alpha[i, c] = a
-                omega[i, c] = omega[i, c] + kick * a
-        ex = pos[i, 0] + dt * (vx + h * ax) - x_ref[i, 0]
-        ey = pos[i, 1] + dt * (vy + h * ay) - x_ref[i, 1]
-        ez = pos[i, 2] + dt * (vz + h * az) - x_ref[i, 2]
-        disp2[i] = ex * ex + ey * ey + ez * ez
+        _finish_one(rot, i, fx, fy, fz, tx, ty, tz, dt, h, gx, gy, gz,
+                    inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2, kick)
 
 
 @njit(cache=True, error_model="numpy")
 def _forces(model, serial, store, pos, vel, omega, radius, n_flow, params, nl_start, nl_j, hist, wall_hist,
             pf, pti, ptj, touch, rev_start, rev_pair, F, T, wall_f, wall_t, ovr, ovk):
-    """Total contact force F and torque T of every flowing particle (see _forces_normal)."""
+    """Contact forces: serial, the totals F, T by Newton's third law; threaded, per-pair forces
+    for _gather_finish. Each particle's sum has the same terms in the same order either way
+    (pairs where it is j, ascending; its own row; the wall), so the bytes are the same."""
     if model == MODEL_NORMAL:
         if serial:
             _forces_normal_serial(store, pos, vel, radius, n_flow, params, nl_start, nl_j, pf, F, wall_f, ovr, ovk)
         else:
             _forces_normal_rows(pos, vel, radius, n_flow, params, nl_start, nl_j, pf, touch, wall_f, ovr, ovk)
-            _gather(False, n_flow, nl_start, pf, pti, ptj, touch, rev_start, rev_pair, wall_f, wall_t, F, T)
     else:
         fric = model == MODEL_FRICTION
         if serial:
@@ -838,7 +859,16 @@ def _forces(model, serial, store, pos, vel, omega, radius, n_flow, params, nl_st
         else:
             _forces_rot_rows(fric, pos, vel, omega, radius, n_flow, params, nl_start, nl_j, hist, wall_hist,
                              pf, pti, ptj, touch, wall_f, wall_t, ovr, ovk)
-            _gather(True, n_flow, nl_start, pf, pti, ptj, touch, rev_start, rev_pair, wall_f, wall_t, F, T)
+
+
+@njit(cache=True, error_model="numpy")
+def _close(rot, serial, n_flow, params, nl_start, pf, pti, ptj, touch, rev_start, rev_pair, wall_f, wall_t,
+           F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2, kick):
+    if serial:
+        _finish(rot, n_flow, params, F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2, kick)
+    else:
+        _gather_finish(rot, n_flow, params, nl_start, pf, pti, ptj, touch, rev_start, rev_pair, wall_f, wall_t,
+                       F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2, kick)
 
 
 @njit(cache=True, error_model="numpy")
@@ -889,8 +919,8 @@ def prime(model, serial, pos, vel, omega, radius, inv_mass, inv_inertia, n_flow,
     """Forces and accelerations of the current state (no kick), before the first step."""
     _forces(model, serial, True, pos, vel, omega, radius, n_flow, params, nl_start, nl_j, hist, wall_hist,
             pf, pti, ptj, touch, rev_start, rev_pair, F, T, wall_f, wall_t, ovr, ovk)
-    _finish(model != MODEL_NORMAL, n_flow, params, F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha,
-            x_ref, disp2, 0.0)
+    _close(model != MODEL_NORMAL, serial, n_flow, params, nl_start, pf, pti, ptj, touch, rev_start, rev_pair,
+           wall_f, wall_t, F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2, 0.0)
     return _checks(n_flow, params, pos, radius, nl_start, nl_j, ovr, ovk, disp2, istate, info)
 
 
@@ -934,8 +964,8 @@ def run_steps(n_steps, model, serial, pos, vel, omega, radius, inv_mass, inv_ine
         _kick_drift(rot, pos, vel, omega, acc, alpha, n_flow, dt)
         _forces(model, serial, s == n_steps - 1, pos, vel, omega, radius, n_flow, params, nl_start, nl_j,
                 hist, wall_hist, pf, pti, ptj, touch, rev_start, rev_pair, F, T, wall_f, wall_t, ovr, ovk)
-        _finish(rot, n_flow, params, F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2,
-                0.5 * dt)
+        _close(rot, serial, n_flow, params, nl_start, pf, pti, ptj, touch, rev_start, rev_pair,
+               wall_f, wall_t, F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2, 0.5 * dt)
         istate[I_STEP] += 1
         st = _checks(n_flow, params, pos, radius, nl_start, nl_j, ovr, ovk, disp2, istate, info)
         if st != OK:
