@@ -876,8 +876,9 @@ def transient_command(run_dir, *, window=None, max_profiles=20, scaling="f", phi
     """``segcal fit RUN_DIR --transient``: S_r, D_r, P_s with intervals; plot and JSON.
 
     Coarse-grains the run (:func:`dem.profiles`), scales every profile by its own base and
-    surface (:func:`transient_profiles`), keeps at most ``max_profiles`` evenly spread over
-    ``window`` (default: the whole run), fits :func:`fit_transient` and writes
+    surface (:func:`transient_profiles`; b and s as a running median over three profiles),
+    with the snapshots in ``window`` (default: the whole run) averaged in ``max_profiles``
+    consecutive blocks when there are more of them, fits :func:`fit_transient` and writes
     ``RUN_DIR/fit_transient.json`` and ``OUT_DIR/fit_transient.png`` (data against the model
     at six times). Returns the :class:`TransientFit`.
     """
@@ -890,12 +891,18 @@ def transient_command(run_dir, *, window=None, max_profiles=20, scaling="f", phi
 
     if isinstance(max_profiles, bool) or not isinstance(max_profiles, (int, np.integer)) or max_profiles < 2:
         raise ValueError(f"max_profiles = {max_profiles!r}: must be an integer >= 2")
+    from dem.profiles import block_average
+
     ds = dem_profiles(run_dir, width=width, dz=dz)
     t0, t1 = (None, None) if window is None else (float(window[0]), float(window[1]))
-    phi = transient_profiles(ds, scaling=scaling, kappa=kappa, t_min=t0, t_max=t1)
-    if phi.sizes["t"] > max_profiles:
-        keep = np.unique(np.round(np.linspace(0, phi.sizes["t"] - 1, max_profiles)).astype(int))
-        phi = phi.isel(t=keep)
+    sel = ds.sel(t=slice(t0, t1))
+    if sel.sizes["t"] > max_profiles:
+        # single snapshots of a small box are noisy: average consecutive blocks of them
+        # (phi from the mean volumes), one profile per block at the block's mean time
+        blk = block_average(ds, max_profiles, t0, t1)
+        sel = blk.rename(block="t").assign_coords(t=("t", blk.t_block.values)).drop_vars("t_block")
+        sel.attrs.update(ds.attrs)
+    phi = transient_profiles(sel, scaling=scaling, kappa=kappa, bounds_smoothing=3)
     echo(f"{phi.sizes['t']} profiles, t = {float(phi.t[0]):g} .. {float(phi.t[-1]):g}; zhat_{scaling}, "
          f"b = {float(phi.b.min()):.2f} .. {float(phi.b.max()):.2f}, s = {float(phi.s.min()):.2f} .. "
          f"{float(phi.s.max()):.2f} d_s")

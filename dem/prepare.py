@@ -1,0 +1,219 @@
+"""A well-mixed start whose bulk flow is already steady: t = 0 of a segregation transient.
+
+The paper could not fit S_r and D_r separately because its runs began from a random packing
+that first had to fall, settle and accelerate: during that spin-up (of the order of 100
+sqrt(d_s/g)) the flow was not the steady flow that eq. (6) assumes, and segregation was
+already acting. :func:`prepare_mixed` makes the start the transient fit needs
+(docs/transient.md):
+
+1. the overlap-free, well-mixed packing of ``start.kind = "mixed"`` (:func:`dem.build`),
+   with the true sizes;
+2. run with *segregation suppressed*: every ``every`` steps, in each horizontal layer
+   (height ``layer``), the mass-weighted mean vertical velocity of each species is set to
+   that of the whole layer, w_i <- w_i - (W_species - W_layer). That removes exactly the
+   segregation flux phi (w_s - w) of eq. (6) layer by layer and conserves the momentum of
+   every layer; the down-slope and cross-slope motion, the fluctuations, the packing, the
+   sizes and the contact law are untouched, so the bulk flow is the mixture's own;
+3. continue until the bulk flow is steady: the mean down-slope velocity of the flowing
+   particles changes between two consecutive windows of ``window`` by less than
+   ``steady_tol`` of itself, twice in a row (or ``max_time`` is reached; then
+   ``steady=False`` in the result, not hidden);
+4. release: t = 0 is the time of the last correction. From then on nothing is imposed.
+
+Why not the alternatives: label reshuffling needs equal sizes (swapping a small and a large
+particle makes overlaps); an equal-size flow grown to the true sizes afterwards starts with
+the rheology of the wrong particles and compacts while growing, so its bulk flow is not
+steady at release, and segregation acts during the growth.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .scene import Scene
+from .snapshots import SPECIES_LARGE, SPECIES_SMALL
+
+__all__ = ["PreparedStart", "prepare_mixed", "suppress_segregation", "overlaps"]
+
+
+@dataclass
+class PreparedStart:
+    """Result of :func:`prepare_mixed`.
+
+    Attributes
+    ----------
+    simulation : dem.Simulation
+        At the release (continue it with ``simulation.step``); its clock reads ``t_release``.
+    t_release : float
+        Simulated time of the release [sqrt(d_s/g)]: t = 0 of the transient is this time.
+    steady : bool
+        Whether the bulk-flow test passed before ``max_time``.
+    history : dict of ndarray
+        ``t`` and the windowed mean down-slope velocity ``u`` [sqrt(g d_s)], and the
+        centres of mass of small and large particles ``com_small``, ``com_large`` [d_s].
+    corrections : int
+        Number of velocity corrections applied.
+    """
+
+    simulation: object
+    t_release: float
+    steady: bool
+    history: dict = field(default_factory=dict)
+    corrections: int = 0
+
+
+def suppress_segregation(z, w, mass, small, layer):
+    """Velocities with no net vertical motion of either species relative to its layer.
+
+    Parameters
+    ----------
+    z, w, mass : ndarray (n,)
+        Heights [d_s], vertical velocities and masses of the flowing particles.
+    small : ndarray (n,) bool
+        True for small particles.
+    layer : float
+        Layer height [d_s].
+
+    Returns
+    -------
+    ndarray (n,)
+        w - (W_species(layer) - W(layer)); the momentum of each layer is unchanged.
+    """
+    k = np.floor((z - z.min()) / layer).astype(np.int64)
+    nb = int(k.max()) + 1
+    out = w.copy()
+    m_all = np.bincount(k, mass, nb)
+    p_all = np.bincount(k, mass * w, nb)
+    W = np.divide(p_all, m_all, out=np.zeros(nb), where=m_all > 0)
+    for sp in (small, ~small):
+        m = np.bincount(k[sp], mass[sp], nb)
+        p = np.bincount(k[sp], mass[sp] * w[sp], nb)
+        Ws = np.divide(p, m, out=np.zeros(nb), where=m > 0)
+        out[sp] -= (Ws - W)[k[sp]]
+    return out
+
+
+def overlaps(snapshot, wall_z=None):
+    """Largest overlap of any pair (and with the wall) in a snapshot [d_s].
+
+    Pairs found with a periodic k-d tree in x and y (flowing-flowing and flowing-base).
+    Returns ``(max_overlap, n_pairs_over_1_percent)``.
+    """
+    from scipy.spatial import cKDTree
+
+    pos = np.array(snapshot.positions, dtype=float)
+    L, W = snapshot.box_length, snapshot.box_width
+    pos[:, 0] %= L
+    pos[:, 1] %= W
+    r = 0.5 * np.asarray(snapshot.diameters, dtype=float)
+    zspan = pos[:, 2].max() - pos[:, 2].min() + 4 * r.max() + 10.0
+    shifted = pos.copy()
+    shifted[:, 2] -= pos[:, 2].min() - 2 * r.max()
+    tree = cKDTree(shifted, boxsize=(L, W, zspan * 2))
+    pairs = tree.query_pairs(2 * r.max(), output_type="ndarray")
+    flow = ~np.asarray(snapshot.fixed)
+    pairs = pairs[flow[pairs[:, 0]] | flow[pairs[:, 1]]]
+    d = shifted[pairs[:, 0]] - shifted[pairs[:, 1]]
+    d[:, 0] -= L * np.round(d[:, 0] / L)
+    d[:, 1] -= W * np.round(d[:, 1] / W)
+    ov = r[pairs[:, 0]] + r[pairs[:, 1]] - np.linalg.norm(d, axis=1)
+    worst = float(ov.max()) if ov.size else 0.0
+    over = int(np.sum(ov > 0.01))
+    if wall_z is not None and math.isfinite(wall_z):
+        wov = r[flow] - (pos[flow, 2] - wall_z)
+        worst = max(worst, float(wov.max()))
+        over += int(np.sum(wov > 0.01))
+    return worst, over
+
+
+def prepare_mixed(scene, *, max_time=300.0, window=10.0, steady_tol=0.02, every=10, layer=1.0,
+                  min_time=None, threads=None, progress=False):
+    """Run ``scene`` from its well-mixed packing to a steady bulk flow with segregation off.
+
+    Parameters
+    ----------
+    scene : dem.Scene
+        Its ``start.kind`` must be ``"mixed"`` (overlap-free, well mixed).
+    max_time : float
+        Longest preparation [sqrt(d_s/g)], > 0.
+    window : float
+        Averaging window of the steady-flow test [sqrt(d_s/g)], > 0 and <= max_time.
+    steady_tol : float
+        Relative change of the windowed mean down-slope velocity that counts as steady, in
+        (0, 1).
+    every : int
+        Steps between velocity corrections, >= 1 (10 steps are dt * 10 = t_c / 5: the
+        relative vertical velocity never builds up).
+    layer : float
+        Layer height of the correction [d_s], > 0 (one small diameter).
+    min_time : float, optional
+        Shortest preparation (default ``3 * window``).
+    threads : int, optional
+        Numba threads.
+    progress : bool
+        Print one line per window.
+
+    Returns
+    -------
+    PreparedStart
+    """
+    from .simulate import Simulation
+
+    if not isinstance(scene, Scene):
+        raise ValueError(f"scene: must be a dem.Scene, got {type(scene).__name__}")
+    if scene.start.kind != "mixed":
+        raise ValueError(f"scene.start.kind = {scene.start.kind!r}: must be 'mixed' (the "
+                         "overlap-free well-mixed packing)")
+    for name, v in (("max_time", max_time), ("window", window), ("layer", layer)):
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+            raise ValueError(f"{name} = {v!r}: must be a finite number > 0")
+    if window > max_time:
+        raise ValueError(f"window = {window!r}: must be <= max_time = {max_time!r}")
+    if not (isinstance(steady_tol, (int, float)) and 0 < steady_tol < 1):
+        raise ValueError(f"steady_tol = {steady_tol!r}: must be in (0, 1)")
+    if isinstance(every, bool) or not isinstance(every, (int, np.integer)) or every < 1:
+        raise ValueError(f"every = {every!r}: must be an integer >= 1")
+    min_time = 3 * window if min_time is None else float(min_time)
+
+    sim = Simulation(scene, threads=threads)
+    nf = sim.n_flow
+    d = np.asarray(sim.diameters[:nf], dtype=float)
+    mass = d ** 3
+    small = np.asarray(sim.species[:nf]) == SPECIES_SMALL
+    large = np.asarray(sim.species[:nf]) == SPECIES_LARGE
+    steps_per_window = max(every, int(round(window / sim.dt / every)) * every)
+    hist = {"t": [], "u": [], "com_small": [], "com_large": []}
+    corrections, calm = 0, 0
+    steady = False
+    while True:
+        u_sum, n_u = 0.0, 0
+        for _ in range(steps_per_window // every):
+            sim.step(every)
+            v = sim.velocities
+            z = sim.positions[:nf, 2]
+            v[:nf, 2] = suppress_segregation(z, v[:nf, 2], mass, small, layer)
+            corrections += 1
+            u_sum += float(np.average(v[:nf, 0], weights=mass))
+            n_u += 1
+        z = sim.positions[:nf, 2]
+        hist["t"].append(sim.time)
+        hist["u"].append(u_sum / n_u)
+        hist["com_small"].append(float(np.average(z[small], weights=mass[small])))
+        hist["com_large"].append(float(np.average(z[large], weights=mass[large])) if large.any() else math.nan)
+        if progress:
+            print(f"prepare: t = {sim.time:8.2f}  u = {hist['u'][-1]:8.4f}  com gap = "
+                  f"{hist['com_large'][-1] - hist['com_small'][-1]:+.3f}", flush=True)
+        if len(hist["u"]) >= 2:
+            u0, u1 = hist["u"][-2], hist["u"][-1]
+            calm = calm + 1 if abs(u1 - u0) <= steady_tol * max(abs(u1), 1e-12) else 0
+        if calm >= 2 and sim.time >= min_time:
+            steady = True
+            break
+        if sim.time + window > max_time + 1e-9:
+            break
+    return PreparedStart(simulation=sim, t_release=sim.time, steady=steady,
+                         history={k: np.array(v) for k, v in hist.items()},
+                         corrections=corrections)
