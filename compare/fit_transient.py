@@ -460,7 +460,8 @@ def _fd_jacobian(model, x, h):
 def fit_transient(phi, *, phi_initial=None, t_initial=None, nz=100, time_tol=1e-3,
                   scheme="auto", guess=None, correlation_length=None, confidence=0.95,
                   max_correlation=0.995, conserve_mean=True, coarse_stage=False,
-                  max_nfev=40, diff_step=3e-3, refine_tol="auto", initial_draws="auto"):
+                  max_nfev=40, diff_step=3e-3, refine_tol="auto", initial_draws="auto",
+                  refuse=True):
     """Fit S_r and D_r of eq. (6) jointly to a time series of profiles phi(zhat, t).
 
     Parameters
@@ -512,6 +513,10 @@ def fit_transient(phi, *, phi_initial=None, t_initial=None, nz=100, time_tol=1e-
         the initial profile is perturbed by draws of the fitted noise model and the model's
         response is mapped onto the parameters with the linearised fit; their covariance is
         added. ``auto``: 6 with ``phi_initial=None``, else 0.
+    refuse : bool
+        False: return the fit even where the identifiability checks after the fit fail
+        (bound, correlation, change over noise), for diagnosis; the numbers are then not
+        to be trusted. The checks before the fit (one profile, steady changes) still refuse.
 
     Returns
     -------
@@ -635,7 +640,7 @@ def fit_transient(phi, *, phi_initial=None, t_initial=None, nz=100, time_tol=1e-
     names = ("S_r", "D_r")
     for p in range(2):
         for side, b in (("lower", lo[p]), ("upper", hi[p])):
-            if abs(x[p] - b) < 0.05:
+            if abs(x[p] - b) < 0.05 and refuse:
                 raise NotIdentifiableError(
                     f"{names[p]} ran to the {side} bound of the search "
                     f"({math.exp(b):.3g} per unit time for a span of {T:g}): the data do not "
@@ -688,17 +693,20 @@ def fit_transient(phi, *, phi_initial=None, t_initial=None, nz=100, time_tol=1e-
     change_ratio = change / sig2 if sig2 > 0 else np.inf
     nu = max(dof, 1.0)
     threshold = max(2.0, float(stats.f.ppf(0.999, nu, nu)))
-    if change_ratio < threshold:
+    if change_ratio < threshold and refuse:
         raise NotIdentifiableError(
-            f"the profiles do not change in time beyond the noise (variance about their time "
-            f"mean / noise variance = {change_ratio:.2f} < {threshold:.2f}): steady profiles "
-            "identify only P_s = S_r / D_r (use fit_peclet), not S_r and D_r")
+            f"the profiles do not change in time beyond the fit's residual scatter (variance "
+            f"about their time mean / residual variance = {change_ratio:.2f} < {threshold:.2f}; "
+            f"residual sd {info['sigma']:.3g}): either they are steady (which identifies only "
+            "P_s = S_r / D_r, use fit_peclet) or eq. (6) does not describe their evolution "
+            f"(the fit, not to be trusted: S_r = {math.exp(x[0]):.3g}, D_r = {math.exp(x[1]):.3g}; "
+            "refuse=False returns it for diagnosis)")
     stage_solves["main"] = (model.n_solves, round(model.seconds, 2))
     n_solves += model.n_solves - int(info.get("initial_draws", 0))
     solve_s += model.seconds
     sd = np.sqrt(np.diag(cov))
     rho = float(cov[0, 1] / (sd[0] * sd[1])) if sd[0] > 0 and sd[1] > 0 else 0.0
-    if abs(rho) > max_correlation:
+    if abs(rho) > max_correlation and refuse:
         raise NotIdentifiableError(
             f"corr(log S_r, log D_r) = {rho:.4f} (|corr| > max_correlation = {max_correlation}): "
             "the data fix only a combination of S_r and D_r (e.g. the ratio P_s, as steady "
