@@ -11,7 +11,7 @@ one core) from the same state. Prints the ratio and the memory per particle.
     python3 benchmarks/dem_throughput.py --settle 40000                # settle first (with our DEM)
 
 Without ``--state`` the scene comes from ``gen_init.py --ratio 2`` and is settled with our
-DEM for ``--settle`` steps (the flow is dense after ~60k steps at this dt), then written as a
+DEM for ``--settle`` steps (the slab has landed and flows after ~80k steps at this dt), then written as a
 LAMMPS data file so both codes start from the same particles and velocities. Tangential
 history is not carried into either code (LAMMPS data files do not hold it).
 """
@@ -126,7 +126,7 @@ def run_lammps(lmp, peers, workdir, datafile, scene_prefix, nsteps, np_ranks=1):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--state", help="LAMMPS data file of a settled flowing state (default: settle one)")
-    ap.add_argument("--settle", type=int, default=60000, help="steps to settle with our DEM if no --state (60000)")
+    ap.add_argument("--settle", type=int, default=100000, help="steps to settle with our DEM if no --state (100000)")
     ap.add_argument("--steps", type=int, default=5000, help="timed steps per code (5000)")
     ap.add_argument("--repeat", type=int, default=2, help="alternate the codes this many times (2)")
     ap.add_argument("--peers", default=str(ROOT.parent / "shared" / "peers"), help="folder of in.chute_seg and gen_init.py")

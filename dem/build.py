@@ -10,8 +10,10 @@ Flowing particles start in a slab above the base at solid fraction ``start.solid
 - ``random``: independent uniform positions, no overlap check (the paper); the overlaps are
   then pushed apart geometrically (:func:`dem._kernels.relax_overlaps`) so the run does not
   start with an 'explosion' whose overlaps our dt check would refuse.
-- ``mixed``: random sequential insertion without overlap, large particles first, each uniform
-  over the whole slab (well mixed), as the LAMMPS reference scene (gen_init.py) does.
+- ``mixed``: random sequential insertion without overlap; the species of each next particle
+  drawn in proportion to how many of each are left (well mixed). If a late large particle
+  finds no room, the insertion starts again with all large particles first (each still
+  uniform over the whole slab), as the LAMMPS reference scene (gen_init.py) does.
 - ``segregated``: the same, all small particles in the lower part of the slab, large above.
 """
 
@@ -110,6 +112,33 @@ def random_base(length, width, diameter, max_misses, rng) -> np.ndarray:
     return np.array(grid.pos, dtype=float).reshape(-1, 3)
 
 
+def _insert(order, base, scene, rng, tries=200000):
+    """Random sequential insertion without overlap in ``order``; None if a particle found no room."""
+    L, W = scene.box.length, scene.box.width
+    dl = scene.particles.size_ratio
+    n_all = len(order)
+    pos = np.empty((n_all, 3))
+    diam = np.empty(n_all)
+    spec = np.empty(n_all, np.int8)
+    grid = _Grid(L, W, max(dl, 1.0, scene.base.diameter))
+    for b in base:
+        grid.add(b[0], b[1], b[2], 0.5 * scene.base.diameter)
+    for n, (sp, lo, hi) in enumerate(order):
+        d = dl if sp else 1.0
+        r = 0.5 * d
+        for _ in range(tries):
+            x, y, z = rng.uniform(0, L), rng.uniform(0, W), rng.uniform(lo, hi)
+            if not grid.overlaps(x, y, z, r):
+                break
+        else:
+            return None
+        grid.add(x, y, z, r)
+        pos[n] = (x, y, z)
+        diam[n] = d
+        spec[n] = SPECIES_LARGE if sp else SPECIES_SMALL
+    return pos, diam, spec
+
+
 def build(scene) -> ParticleSet:
     """The initial particles of ``scene`` (deterministic in ``scene.seed``)."""
     rng = np.random.default_rng(scene.seed)
@@ -144,36 +173,26 @@ def build(scene) -> ParticleSet:
             else:
                 ns_left -= 1
 
-    if kind != "random":
-        # insert the large particles first (positions are uniform in their slab either way, so the
-        # mixture stays well mixed); late large ones would not find room at solid fraction 0.3
-        order = [o for o in order if o[0] == 1] + [o for o in order if o[0] == 0]
-    pos = np.empty((ns + nl, 3))
-    diam = np.empty(ns + nl)
-    spec = np.empty(ns + nl, np.int8)
     if kind == "random":
+        pos = np.empty((ns + nl, 3))
+        diam = np.empty(ns + nl)
+        spec = np.empty(ns + nl, np.int8)
         for n, (sp, lo, hi) in enumerate(order):
             pos[n] = (rng.uniform(0, L), rng.uniform(0, W), rng.uniform(lo, hi))
             diam[n] = dl if sp else ds
             spec[n] = SPECIES_LARGE if sp else SPECIES_SMALL
     else:
-        grid = _Grid(L, W, max(dl, ds, scene.base.diameter))
-        for b in base:
-            grid.add(b[0], b[1], b[2], 0.5 * scene.base.diameter)
-        for n, (sp, lo, hi) in enumerate(order):
-            d = dl if sp else ds
-            r = 0.5 * d
-            for _ in range(200000):
-                x, y, z = rng.uniform(0, L), rng.uniform(0, W), rng.uniform(lo, hi)
-                if not grid.overlaps(x, y, z, r):
-                    break
-            else:
-                raise ValueError(f"start.solid_fraction = {phi!r}: too dense to insert the particles "
-                                 "without overlap; lower it (0.3 works)")
-            grid.add(x, y, z, r)
-            pos[n] = (x, y, z)
-            diam[n] = d
-            spec[n] = SPECIES_LARGE if sp else SPECIES_SMALL
+        got = _insert(order, base, scene, rng, tries=20000)
+        if got is None:
+            # a late large particle found no room: insert all large ones first (positions are
+            # uniform in their slab either way, so the mixture stays well mixed), as the LAMMPS
+            # reference scene (gen_init.py) does
+            order = [o for o in order if o[0] == 1] + [o for o in order if o[0] == 0]
+            got = _insert(order, base, scene, np.random.default_rng([scene.seed, 1]))
+        if got is None:
+            raise ValueError(f"start.solid_fraction = {phi!r}: too dense to insert the particles "
+                             "without overlap; lower it (0.3 works)")
+        pos, diam, spec = got
 
     positions = np.concatenate([pos, base])
     diameters = np.concatenate([diam, np.full(len(base), scene.base.diameter)])
