@@ -189,3 +189,14 @@ def test_presets():
     with pytest.raises(ValueError, match="particles.size_ratio"):
         Preset("bad", q.base, ratios=(5.0,))
     assert json.dumps(R._jsonable(q.to_dict()))
+
+
+def test_arrested_flow_is_flagged(preset):
+    ds = synthetic_profiles(1.5, 5.0)
+    ds["velocity_x"] = xr.zeros_like(ds.density)  # a pile at rest: still centres of mass
+    a = R.analyse_profiles(ds, preset)
+    assert a.row["status"] == "arrested" and not a.row["steady"] and math.isnan(a.row["peclet"])
+    assert a.row["velocity"] == 0 and "arrested" in a.row["note"]
+    ds["velocity_x"] = xr.ones_like(ds.density)
+    b = R.analyse_profiles(ds, preset)
+    assert b.row["status"] == "ok" and b.row["velocity"] == pytest.approx(1.0)

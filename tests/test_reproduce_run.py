@@ -79,6 +79,7 @@ def test_interrupted_reproduce_resumes(tmp_path, tiny_preset, scheduler):
     # a row is "ok" only when steady; anything else is flagged, never fitted quietly
     for r in second.rows:
         assert (r["status"] == "ok") == bool(r["steady"]) or r["status"] == "analysis failed"
-        assert r["status"] in ("ok", "not steady", "not steady, fitted", "analysis failed")
+        assert r["status"] in ("ok", "not steady", "not steady, fitted", "arrested", "arrested, fitted",
+                               "analysis failed")
     assert all(os.path.exists(os.path.join(r.run_dir, "profiles.nc")) for r in second.runs)
     assert second.figures["fig2_snapshots"].startswith("skipped")
