@@ -547,7 +547,7 @@ def _row_text(row):
     txt = (f"P_s = {row['peclet']:.3g} [{row['peclet_ci_low']:.3g}, {row['peclet_ci_high']:.3g}], "
            f"dense layer {row['peclet_dense']:.3g}, phi0 = {row['phi0']:.3f}")
     if row["steady"]:
-        return head + txt + f"; steady from t = {row['steady_time']:g}"
+        return head + txt + f"; steady from t = {row['steady_time']:.4g}"
     return head + txt + f"; NOT STEADY (fitted anyway over the last quarter): {row['note']}"
 
 
