@@ -4,9 +4,10 @@ The paper judges steady state by eye: the centres of mass (COM) of the small and
 particles stop moving. Here: for candidate start times t_k (from the first output time up
 to ``1 - min_tail`` of the run), the tail ``t >= t_k`` of each COM series is cut into
 ``n_blocks`` consecutive blocks; their means are close to independent when a block is
-longer than the correlation time of the fluctuations. Their noise comes from the run's final
-``min_tail`` (the long-run variance from the mean square successive difference of its block
-means, which a linear drift does not inflate), scaled to the block length. Two t tests
+longer than the correlation time of the fluctuations. Their noise comes from the run's last
+``noise_tail`` (half, by default): the long-run variance from the mean square successive
+difference of its block means (which a linear drift does not inflate), scaled to the block
+length. Two t tests
 (``n_blocks - 1`` dof, Bonferroni-combined) look for drift: the slope of the block means,
 and the first block against the rest (which catches a saturating approach). The run is
 steady from the first t_k at which no series drifts significantly (or drifts by less than
@@ -108,8 +109,8 @@ def _tail_test(t, y, n_blocks, lrv):
     return float(drift), float(sd), p
 
 
-def steady_state(t, series, *, n_blocks=8, alpha=0.05, min_tail=0.25, tolerance=0.0,
-                 n_candidates=40):
+def steady_state(t, series, *, n_blocks=8, alpha=0.05, min_tail=0.25, noise_tail=0.5,
+                 tolerance=0.0, n_candidates=40):
     """Find the time after which the centres of mass stop drifting beyond their noise.
 
     Parameters
@@ -125,6 +126,12 @@ def steady_state(t, series, *, n_blocks=8, alpha=0.05, min_tail=0.25, tolerance=
         Significance level of the drift test, in (0, 1).
     min_tail : float
         Shortest steady tail accepted, as a fraction of the run's duration, in (0, 1).
+    noise_tail : float
+        Fraction of the run, at its end, from which the noise of the block means is
+        estimated (at least ``min_tail``). Slow fluctuations of the centres of mass (a few
+        hundred sqrt(d_s/g) in a small box) need a long stretch to be measured; the mean
+        square successive difference is blind to linear and insensitive to slow trends, so
+        a stretch that still holds the end of the transient only makes the test cautious.
     tolerance : float
         A drift smaller than this over the tail counts as steady whatever its p-value
         (units of the series; 0 = statistics only).
@@ -162,10 +169,12 @@ def steady_state(t, series, *, n_blocks=8, alpha=0.05, min_tail=0.25, tolerance=
         raise ValueError(f"alpha = {alpha!r}: must be in (0, 1)")
     if not 0 < min_tail < 1:
         raise ValueError(f"min_tail = {min_tail!r}: must be in (0, 1)")
+    if not 0 < noise_tail <= 1:
+        raise ValueError(f"noise_tail = {noise_tail!r}: must be in (0, 1]")
     if not tolerance >= 0:
         raise ValueError(f"tolerance = {tolerance!r}: must be >= 0")
     span = t[-1] - t[0]
-    k_final = int(np.searchsorted(t, t[-1] - min_tail * span))
+    k_final = int(np.searchsorted(t, t[-1] - max(min_tail, noise_tail) * span))
     if t.size - k_final < 2 * n_blocks:
         raise ValueError(f"min_tail = {min_tail!r}: the final tail holds {t.size - k_final} "
                          f"times, fewer than 2 * n_blocks = {2 * n_blocks}")
