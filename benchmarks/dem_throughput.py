@@ -209,11 +209,15 @@ def main(argv=None):
         name = "LAMMPS 1 core" if k == "lammps" else f"segcal {k} thread(s)"
         extra = f"   {bcpu[k]:.3g} per CPU-second" if k in bcpu else ""
         print(f"  {name:>20}: {v:.3g} wall{extra}")
-    if "lammps" in best and 1 in best:
-        print(f"  ratio segcal (1 thread) / LAMMPS (1 core): {best[1] / best['lammps']:.2f} wall-clock, "
-              f"{bcpu[1] / bcpu['lammps']:.2f} per CPU-second   (target >= 1.5)")
-    if 1 in best and 2 in best:
-        print(f"  speedup on 2 threads: {best[2] / best[1]:.2f}   (target >= 1.8; needs 2 idle cores)")
+    if res["lammps"] and res[1]:
+        # ratios within each repetition (the codes ran back to back), then their median
+        wall = np.median([o / l for o, l in zip(res[1], res["lammps"])])
+        per_cpu = np.median([o / l for o, l in zip(cpu[1], cpu["lammps"])])
+        print(f"  ratio segcal (1 thread) / LAMMPS (1 core), median over repetitions: {wall:.2f} wall-clock, "
+              f"{per_cpu:.2f} per CPU-second   (target >= 1.5)")
+    if res[1] and res[2]:
+        sp = np.median([b / o for o, b in zip(res[1], res[2])])
+        print(f"  speedup on 2 threads (median): {sp:.2f}   (target >= 1.8; needs 2 idle cores)")
     print(f"  memory: {mem:.0f} bytes per particle (segcal state + neighbour table)")
     shutil.rmtree(work, ignore_errors=True)
     return best
