@@ -659,6 +659,102 @@ def _forces_rot_serial(store, fric, pos, vel, omega, radius, n_flow, params, nl_
 
 
 @njit(cache=True, error_model="numpy", parallel=True)
+def _forces_rot_chunks(store, fric, chunk_start, pos, vel, omega, radius, n_flow, params, nl_start, nl_j, hist,
+                       wall_hist, pf, Fb, Tb, wall_f, wall_t, ovr, ovk):
+    """Threaded Newton-3: chunk c of rows scatters into its own buffers Fb[c], Tb[c] (no races);
+    _reduce_finish sums the buffers in chunk order. Same bytes for the same number of chunks."""
+    L = params[P_L]
+    W = params[P_W]
+    hL = 0.5 * L
+    hW = 0.5 * W
+    dt = params[P_DT]
+    kn = params[P_KN]
+    gn = params[P_GN]
+    kt = params[P_KT]
+    gt = params[P_GT]
+    mu = params[P_MU]
+    wall = params[P_WALL] != 0.0
+    wz = params[P_WALLZ]
+    nchunk = Fb.shape[0]
+    for ch in prange(nchunk):
+        F = Fb[ch]
+        T = Tb[ch]
+        for i in range(n_flow):
+            for c in range(3):
+                F[i, c] = 0.0
+                T[i, c] = 0.0
+        for i in range(chunk_start[ch], chunk_start[ch + 1]):
+            worst = 0.0
+            wk = -1
+            xi = pos[i, 0]
+            yi = pos[i, 1]
+            zi = pos[i, 2]
+            ri = radius[i]
+            vxi = vel[i, 0]
+            vyi = vel[i, 1]
+            vzi = vel[i, 2]
+            wxi = omega[i, 0]
+            wyi = omega[i, 1]
+            wzi = omega[i, 2]
+            # pairs where i is j in earlier rows of this chunk are in F[i], T[i]; own terms follow
+            ax = F[i, 0]
+            ay = F[i, 1]
+            az = F[i, 2]
+            bx = T[i, 0]
+            by = T[i, 1]
+            bz = T[i, 2]
+            for k in range(nl_start[i], nl_start[i + 1]):
+                j = nl_j[k]
+                t, gx, gy, gz, tix, tiy, tiz, tjx, tjy, tjz, rat = _rot_pair(
+                    fric, xi, yi, zi, ri, vxi, vyi, vzi, wxi, wyi, wzi, j, k, pos, vel, omega, radius, hist,
+                    L, W, hL, hW, dt, kn, gn, kt, gt, mu)
+                if store:
+                    pf[k, 0] = gx
+                    pf[k, 1] = gy
+                    pf[k, 2] = gz
+                if not t:
+                    continue
+                if rat > worst:
+                    worst = rat
+                    wk = k
+                ax += gx
+                ay += gy
+                az += gz
+                bx += tix
+                by += tiy
+                bz += tiz
+                if j < n_flow:
+                    F[j, 0] -= gx
+                    F[j, 1] -= gy
+                    F[j, 2] -= gz
+                    T[j, 0] += tjx
+                    T[j, 1] += tjy
+                    T[j, 2] += tjz
+            if wall:
+                t, gx, gy, gz, tix, tiy, tiz, rat = _rot_wall(fric, i, pos, vel, omega, radius, wall_hist, wz,
+                                                              dt, kn, gn, kt, gt, mu)
+                if t and rat > worst:
+                    worst = rat
+                    wk = -2
+            else:
+                gx = gy = gz = tix = tiy = tiz = 0.0
+            wall_f[i, 0] = gx
+            wall_f[i, 1] = gy
+            wall_f[i, 2] = gz
+            wall_t[i, 0] = tix
+            wall_t[i, 1] = tiy
+            wall_t[i, 2] = tiz
+            F[i, 0] = ax + gx
+            F[i, 1] = ay + gy
+            F[i, 2] = az + gz
+            T[i, 0] = bx + tix
+            T[i, 1] = by + tiy
+            T[i, 2] = bz + tiz
+            ovr[i] = worst
+            ovk[i] = wk
+
+
+@njit(cache=True, error_model="numpy", parallel=True)
 def _forces_rot_rows(fric, pos, vel, omega, radius, n_flow, params, nl_start, nl_j, hist, wall_hist,
                      pf, pti, ptj, touch, wall_f, wall_t, ovr, ovk):
     L = params[P_L]
@@ -840,9 +936,58 @@ def _gather_finish(rot, n_flow, params, nl_start, pf, pti, ptj, touch, rev_start
                     inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2, kick)
 
 
+@njit(cache=True, error_model="numpy", parallel=True)
+def _reduce_finish(rot, n_flow, params, Fb, Tb, F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha,
+                   x_ref, disp2, kick):
+    """Sum the chunk buffers (in chunk order) into F, T, then _finish_one."""
+    dt = params[P_DT]
+    h = 0.5 * dt
+    gx = params[P_GX]
+    gy = params[P_GY]
+    gz = params[P_GZ]
+    nchunk = Fb.shape[0]
+    for i in prange(n_flow):
+        fx = Fb[0, i, 0]
+        fy = Fb[0, i, 1]
+        fz = Fb[0, i, 2]
+        tx = Tb[0, i, 0]
+        ty = Tb[0, i, 1]
+        tz = Tb[0, i, 2]
+        for ch in range(1, nchunk):
+            fx += Fb[ch, i, 0]
+            fy += Fb[ch, i, 1]
+            fz += Fb[ch, i, 2]
+            tx += Tb[ch, i, 0]
+            ty += Tb[ch, i, 1]
+            tz += Tb[ch, i, 2]
+        F[i, 0] = fx
+        F[i, 1] = fy
+        F[i, 2] = fz
+        T[i, 0] = tx
+        T[i, 1] = ty
+        T[i, 2] = tz
+        _finish_one(rot, i, fx, fy, fz, tx, ty, tz, dt, h, gx, gy, gz,
+                    inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2, kick)
+
+
+@njit(cache=True, error_model="numpy")
+def _set_chunks(n_flow, nl_start, chunk_start):
+    """Split the rows into len(chunk_start) - 1 contiguous chunks of about equal pair counts."""
+    nchunk = chunk_start.shape[0] - 1
+    m = nl_start[n_flow]
+    chunk_start[0] = 0
+    i = 0
+    for c in range(1, nchunk):
+        target = (m * c) // nchunk
+        while i < n_flow and nl_start[i] < target:
+            i += 1
+        chunk_start[c] = i
+    chunk_start[nchunk] = n_flow
+
+
 @njit(cache=True, error_model="numpy")
 def _forces(model, serial, store, pos, vel, omega, radius, n_flow, params, nl_start, nl_j, hist, wall_hist,
-            pf, pti, ptj, touch, rev_start, rev_pair, F, T, wall_f, wall_t, ovr, ovk):
+            pf, pti, ptj, touch, rev_start, rev_pair, F, T, wall_f, wall_t, ovr, ovk, chunk_start, Fb, Tb):
     """Contact forces: serial, the totals F, T by Newton's third law; threaded, per-pair forces
     for _gather_finish. Each particle's sum has the same terms in the same order either way
     (pairs where it is j, ascending; its own row; the wall), so the bytes are the same."""
@@ -857,15 +1002,18 @@ def _forces(model, serial, store, pos, vel, omega, radius, n_flow, params, nl_st
             _forces_rot_serial(store, fric, pos, vel, omega, radius, n_flow, params, nl_start, nl_j, hist, wall_hist,
                                pf, F, T, wall_f, wall_t, ovr, ovk)
         else:
-            _forces_rot_rows(fric, pos, vel, omega, radius, n_flow, params, nl_start, nl_j, hist, wall_hist,
-                             pf, pti, ptj, touch, wall_f, wall_t, ovr, ovk)
+            _forces_rot_chunks(store, fric, chunk_start, pos, vel, omega, radius, n_flow, params, nl_start, nl_j,
+                               hist, wall_hist, pf, Fb, Tb, wall_f, wall_t, ovr, ovk)
 
 
 @njit(cache=True, error_model="numpy")
 def _close(rot, serial, n_flow, params, nl_start, pf, pti, ptj, touch, rev_start, rev_pair, wall_f, wall_t,
-           F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2, kick):
+           F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2, kick, Fb, Tb):
     if serial:
         _finish(rot, n_flow, params, F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2, kick)
+    elif rot:
+        _reduce_finish(rot, n_flow, params, Fb, Tb, F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha,
+                       x_ref, disp2, kick)
     else:
         _gather_finish(rot, n_flow, params, nl_start, pf, pti, ptj, touch, rev_start, rev_pair, wall_f, wall_t,
                        F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2, kick)
@@ -915,28 +1063,35 @@ def _checks(n_flow, params, pos, radius, nl_start, nl_j, ovr, ovk, disp2, istate
 @njit(cache=True, error_model="numpy")
 def prime(model, serial, pos, vel, omega, radius, inv_mass, inv_inertia, n_flow, params,
           nl_start, nl_j, hist, wall_hist, rev_start, rev_pair, pf, pti, ptj, touch, F, T,
-          wall_f, wall_t, ovr, ovk, acc, alpha, x_ref, disp2, istate, info):
+          wall_f, wall_t, ovr, ovk, acc, alpha, x_ref, disp2, istate, info, chunk_start, Fb, Tb):
     """Forces and accelerations of the current state (no kick), before the first step."""
+    if not serial:
+        _set_chunks(n_flow, nl_start, chunk_start)
     _forces(model, serial, True, pos, vel, omega, radius, n_flow, params, nl_start, nl_j, hist, wall_hist,
-            pf, pti, ptj, touch, rev_start, rev_pair, F, T, wall_f, wall_t, ovr, ovk)
+            pf, pti, ptj, touch, rev_start, rev_pair, F, T, wall_f, wall_t, ovr, ovk, chunk_start, Fb, Tb)
     _close(model != MODEL_NORMAL, serial, n_flow, params, nl_start, pf, pti, ptj, touch, rev_start, rev_pair,
-           wall_f, wall_t, F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2, 0.0)
+           wall_f, wall_t, F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2, 0.0, Fb, Tb)
     return _checks(n_flow, params, pos, radius, nl_start, nl_j, ovr, ovk, disp2, istate, info)
 
 
 @njit(cache=True, error_model="numpy")
 def run_steps(n_steps, model, serial, pos, vel, omega, radius, inv_mass, inv_inertia, n_flow, n_total, params,
               nl_start, nl_j, hist, wall_hist, rev_start, rev_pair, scratch_start, scratch_j, scratch_hist,
-              pf, pti, ptj, touch, F, T, wall_f, wall_t, ovr, ovk, acc, alpha, x_ref, disp2, istate, info):
+              pf, pti, ptj, touch, F, T, wall_f, wall_t, ovr, ovk, acc, alpha, x_ref, disp2, istate, info,
+              chunk_start, Fb, Tb):
     """Advance ``n_steps`` Velocity-Verlet steps. Returns (status, steps done).
 
-    ``serial`` (one thread) sums forces by Newton's third law; otherwise pair forces are stored
-    and gathered per particle. Both give the same bytes.
+    ``serial`` (one thread) sums forces by Newton's third law in one pass. Threaded, rotating
+    models use one Newton-3 pass per chunk of rows into per-chunk buffers (one chunk per
+    thread; same bytes for the same thread count); the normal model stores pair forces and
+    gathers them (the same bytes as serial).
     On TABLE_FULL the state is at a step boundary and untouched: grow the table, call again.
     """
     dt = params[P_DT]
     rot = model != MODEL_NORMAL
     half = 0.5 * params[P_SKIN]
+    if not serial:
+        _set_chunks(n_flow, nl_start, chunk_start)
     for s in range(n_steps):
         if istate[I_REBUILD] != 0:
             st = rebuild(pos, radius, n_flow, n_total, params, nl_start, nl_j, hist, rev_start, rev_pair,
@@ -946,6 +1101,8 @@ def run_steps(n_steps, model, serial, pos, vel, omega, radius, inv_mass, inv_ine
             istate[I_REBUILD] = 0
             istate[I_NBUILDS] += 1
             istate[I_NPAIRS] = nl_start[n_flow]
+            if not serial:
+                _set_chunks(n_flow, nl_start, chunk_start)
             # one drift alone must stay inside the skin
             worst = 0.0
             wi = 0
@@ -963,9 +1120,11 @@ def run_steps(n_steps, model, serial, pos, vel, omega, radius, inv_mass, inv_ine
                 return TOO_FAST, s
         _kick_drift(rot, pos, vel, omega, acc, alpha, n_flow, dt)
         _forces(model, serial, s == n_steps - 1, pos, vel, omega, radius, n_flow, params, nl_start, nl_j,
-                hist, wall_hist, pf, pti, ptj, touch, rev_start, rev_pair, F, T, wall_f, wall_t, ovr, ovk)
+                hist, wall_hist, pf, pti, ptj, touch, rev_start, rev_pair, F, T, wall_f, wall_t, ovr, ovk,
+                chunk_start, Fb, Tb)
         _close(rot, serial, n_flow, params, nl_start, pf, pti, ptj, touch, rev_start, rev_pair,
-               wall_f, wall_t, F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2, 0.5 * dt)
+               wall_f, wall_t, F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2, 0.5 * dt,
+               Fb, Tb)
         istate[I_STEP] += 1
         st = _checks(n_flow, params, pos, radius, nl_start, nl_j, ovr, ovk, disp2, istate, info)
         if st != OK:

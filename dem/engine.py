@@ -105,6 +105,7 @@ class Engine:
         self.rev_start = np.zeros(nf + 1, np.int64)
         self.scratch_start = np.zeros(nf + 1, np.int64)
         self._alloc(max(64, 16 * nf))
+        self._chunks(1)
         if prime:
             self._rebuild(carry=False)
             self._prime()
@@ -130,6 +131,15 @@ class Engine:
         for n, a in old.items():
             getattr(self, n)[: len(a)] = a
 
+    def _chunks(self, n):
+        """Per-thread force buffers of the threaded Newton-3 path (one chunk of rows per thread)."""
+        if getattr(self, "Fb", None) is None or self.Fb.shape[0] != n:
+            nf = self.n_flow
+            shape = (n, nf, 3) if n > 1 else (1, 1, 3)
+            self.Fb = np.zeros(shape)
+            self.Tb = np.zeros(shape)
+            self.chunk_start = np.zeros(n + 1, np.int64)
+
     def _grow(self, needed):
         m = int(self.nl_start[self.n_flow])
         self._alloc(int(needed * 1.3) + 64, keep=m)
@@ -152,11 +162,13 @@ class Engine:
         before = numba.get_num_threads()
         numba.set_num_threads(self._threads())
         try:
+            self._chunks(self._threads())
             st = K.prime(self.model_code, self._threads() == 1, self.pos, self.vel, self.omega, self.radius,
                          self.inv_mass, self.inv_inertia, self.n_flow, self.params, self.nl_start, self.nl_j,
                          self.hist, self.wall_hist, self.rev_start, self.rev_pair, self.pf, self.pti, self.ptj,
                          self.touch, self.F, self.T, self.wall_f, self.wall_t, self.ovr, self.ovk, self.acc,
-                         self.alpha, self.x_ref, self.disp2, self.istate, self.info)
+                         self.alpha, self.x_ref, self.disp2, self.istate, self.info, self.chunk_start,
+                         self.Fb, self.Tb)
         finally:
             numba.set_num_threads(before)
         self._raise(st)
@@ -181,7 +193,8 @@ class Engine:
     def step(self, n: int = 1) -> None:
         """Advance ``n`` time steps; raise a named error on a fault.
 
-        The result does not depend on the number of threads (every sum has a fixed order).
+        The same thread count gives the same bytes (every sum has a fixed order); the normal
+        model gives the same bytes for any thread count.
         """
         import numba
 
@@ -193,6 +206,7 @@ class Engine:
             numba.set_num_threads(before)
 
     def _step(self, n):
+        self._chunks(self._threads())
         left = int(n)
         while left > 0:
             st, done = K.run_steps(left, self.model_code, self._threads() == 1, self.pos, self.vel, self.omega,
@@ -201,7 +215,8 @@ class Engine:
                                    self.rev_start, self.rev_pair, self.scratch_start, self.scratch_j,
                                    self.scratch_hist, self.pf, self.pti, self.ptj, self.touch, self.F, self.T,
                                    self.wall_f, self.wall_t, self.ovr, self.ovk, self.acc, self.alpha,
-                                   self.x_ref, self.disp2, self.istate, self.info)
+                                   self.x_ref, self.disp2, self.istate, self.info, self.chunk_start,
+                                   self.Fb, self.Tb)
             left -= done
             if st == K.TABLE_FULL:
                 self._grow(self.info[0])

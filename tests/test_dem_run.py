@@ -58,17 +58,25 @@ def test_resume_gives_the_same_bytes_as_an_uninterrupted_run(tmp_path):
     _h5_equal(a / "checkpoint.h5", b / "checkpoint.h5")
 
 
-def test_same_seed_same_bytes_and_threads_do_not_matter():
-    scene = _tiny()
-    runs = []
-    for threads in (1, 2, 1):
+@pytest.mark.parametrize("model", ["friction", "normal"])
+def test_same_seed_and_thread_count_give_the_same_bytes(model):
+    scene = _tiny(model=model)
+    runs = {}
+    for threads in (1, 2, 1, 2):
         sim = dem.Simulation(scene, threads=threads)
         sim.step(400)
-        runs.append((sim.positions.tobytes(), sim.velocities.tobytes(), sim.angular_velocities.tobytes()))
-    assert runs[0] == runs[1] == runs[2]
+        got = (sim.positions.tobytes(), sim.velocities.tobytes(), sim.angular_velocities.tobytes())
+        assert runs.setdefault(threads, got) == got
+        last = sim
+    one = np.frombuffer(runs[1][0]).reshape(-1, 3)
+    two = np.frombuffer(runs[2][0]).reshape(-1, 3)
+    if model == "normal":
+        assert runs[1] == runs[2]          # stored pair forces, gathered: thread count does not matter
+    else:
+        np.testing.assert_allclose(one, two, atol=1e-6)   # per-thread sums: only round-off apart
     other = dem.Simulation(scene.replace(seed=1))
     other.step(1)
-    assert other.positions.tobytes() != runs[0][0]
+    assert other.positions.tobytes() != last.positions.tobytes()
 
 
 def test_run_directory_reader_and_cli(tmp_path, capsys):
