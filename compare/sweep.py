@@ -1,7 +1,8 @@
 """Parameter sweeps of DEM scenes on Dask (``dask.distributed``): one run per worker.
 
 ``run_sweep(scenes, out_dir)`` runs every scene into its own run directory
-``out_dir/NAME-KEY`` (``KEY`` = :func:`scene_key`, a hash of the scene's TOML) on
+``out_dir/NAME-KEY`` (``KEY`` = :func:`scene_key`, a hash of the scene's TOML and of the DEM
+engine's version ``dem.ENGINE_VERSION``, so that runs of an older engine are not reused) on
 
 - a ``LocalCluster`` on this machine by default: ``workers`` processes (default: one per
   core, at most one per scene), each with one Dask thread and ``NUMBA_NUM_THREADS`` set to
@@ -70,9 +71,28 @@ class RunResult:
     reused: bool = False
 
 
-def scene_key(scene) -> str:
-    """A 12-hex-digit hash of the scene's TOML: equal scenes share a run directory."""
-    return hashlib.sha256(scene.to_toml_string().encode()).hexdigest()[:12]
+def _engine_version():
+    import dem
+
+    return str(dem.ENGINE_VERSION)
+
+
+def scene_key(scene, engine_version=None) -> str:
+    """A 12-hex-digit hash of the scene's TOML and of the DEM engine's version.
+
+    Equal scenes run by the same engine share a run directory; a new ``dem.ENGINE_VERSION``
+    (bumped whenever the kernels change trajectories, see ``dem/version.py``) gives every
+    scene a new directory, so a run of the older engine is neither reused nor resumed.
+
+    Parameters
+    ----------
+    scene : dem.Scene
+    engine_version : str, optional
+        Default: ``dem.ENGINE_VERSION``.
+    """
+    version = _engine_version() if engine_version is None else str(engine_version)
+    text = scene.to_toml_string() + "\n# dem.ENGINE_VERSION = " + version + "\n"
+    return hashlib.sha256(text.encode()).hexdigest()[:12]
 
 
 def simulate_task(scene, run_dir, threads):
@@ -106,7 +126,7 @@ def _execute(task, name, scene, run_dir, threads):
 
 
 def _write_marker(run_dir, scene, result):
-    record = {"key": scene_key(scene), **asdict(result)}
+    record = {"key": scene_key(scene), "engine_version": _engine_version(), **asdict(result)}
     try:
         text = json.dumps(record, indent=1)
     except TypeError:
@@ -119,7 +139,7 @@ def _write_marker(run_dir, scene, result):
 
 
 def _finished(run_dir, scene):
-    """The RunResult stored by a finished run of this very scene, or None."""
+    """The RunResult stored by a finished run of this very scene by this engine, or None."""
     path = os.path.join(run_dir, MARKER)
     if not os.path.exists(path):
         return None
@@ -128,7 +148,8 @@ def _finished(run_dir, scene):
             record = json.load(f)
     except (OSError, ValueError):
         return None
-    if record.get("key") != scene_key(scene) or not record.get("ok"):
+    if (record.get("key") != scene_key(scene) or record.get("engine_version") != _engine_version()
+            or not record.get("ok")):
         return None
     return RunResult(record["name"], run_dir, True, value=record.get("value"), reused=True)
 
@@ -191,7 +212,8 @@ def run_sweep(scenes, out_dir, *, task=simulate_task, scheduler=None, workers=No
     progress : bool, optional
         Show a bar over finished runs and report failures on stderr (default True).
     reuse : bool, optional
-        Skip runs whose directory holds a finished run of the same scene (default True).
+        Skip runs whose directory holds a finished run of the same scene by the same DEM
+        engine (``dem.ENGINE_VERSION``; default True).
 
     Returns
     -------

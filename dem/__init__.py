@@ -26,3 +26,4 @@ from .simulate import Simulation, Trajectory, set_threads, simulate, simulate_pa
 
 __all__ += ["build", "ParticleSet", "Simulation", "Trajectory", "simulate", "simulate_particles", "set_threads"]
 from .profiles import block_average, centres_of_mass, coarse_grain, profiles, profiles_from_snapshots, read_lammps_dump, read_lammps_run, time_average  # noqa: E402,F401,E501 (coarse-graining, issue 4)
+from .version import ENGINE_VERSION  # noqa: E402,F401 (bump when the kernels change results; compare.sweep keys runs by it)

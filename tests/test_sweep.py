@@ -87,3 +87,27 @@ def test_existing_scheduler_and_a_custom_task(tmp_path, scenes):
                             threads_per_run=3, progress=False)
     assert results[0].ok and results[0].value == {"ratio": 1.5, "threads": 3}
     assert not results[1].ok and results[1].error == "RuntimeError: too large"
+
+
+def test_a_run_of_an_older_engine_is_not_reused(tmp_path, scenes, monkeypatch):
+    """The reuse key holds dem.ENGINE_VERSION: new kernels give a new run directory, and a
+    marker written by another engine version does not count even in the same directory."""
+    import compare.sweep as sweep
+
+    scene = scenes["a"]
+    old_key = scene_key(scene)
+    assert scene_key(scene, engine_version=dem.ENGINE_VERSION) == old_key
+    assert scene_key(scene, engine_version="older") != old_key
+    run_dir = tmp_path / f"a-{old_key}"
+    run_dir.mkdir()
+    sweep._write_marker(str(run_dir), scene, RunResult("a", str(run_dir), True, value={"t": 1.0}))
+    assert sweep._finished(str(run_dir), scene) is not None
+    monkeypatch.setattr(dem, "ENGINE_VERSION", dem.ENGINE_VERSION + "-changed-kernels")
+    assert scene_key(scene) != old_key                      # a new directory for the new engine
+    assert sweep._finished(str(run_dir), scene) is None     # the old marker is not reused
+    submitted = []
+    monkeypatch.setattr(sweep, "_submit_all", lambda todo, *a, **k: submitted.extend(todo) or {
+        name: RunResult(name, rd, True, value={"t": 2.0}) for name, rd, _ in todo})
+    (result,) = run_sweep({"a": scene}, tmp_path, progress=False)
+    assert not result.reused and len(submitted) == 1
+    assert submitted[0][1] == str(tmp_path / f"a-{scene_key(scene)}")
