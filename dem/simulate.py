@@ -58,8 +58,8 @@ class Simulation:
     ----------
     scene : Scene
     threads : int, optional
-        Numba threads (default: numba's). Results do not depend on it: every sum is taken in
-        a fixed order.
+        Numba threads (default: numba's; 1 below 1500 flowing particles). Every sum is taken in
+        a fixed order: the same thread count gives the same bytes.
 
     Attributes
     ----------
