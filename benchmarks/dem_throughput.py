@@ -173,6 +173,9 @@ def main(argv=None):
     print(f"state: {n_flow} flowing + {int((types == 3).sum())} base; flowing z in [{zs.min():.2f}, {zs.max():.2f}] d_s, "
           f"mean vx = {np.mean(v[types != 3, 0]) / math.sqrt(G * D_S):.3f} sqrt(g d_s)")
 
+    if not a.state and a.settle < 80000:
+        print(f"  warning: --settle {a.settle} is too short for the slab to land; the numbers are not "
+              "for a dense flow", flush=True)
     max_thr = numba.config.NUMBA_NUM_THREADS
     res = {"lammps": [], 1: [], 2: []}      # wall-clock particle-steps/s
     cpu = {"lammps": [], 1: []}              # per CPU-second (robust on a shared machine)
@@ -191,6 +194,9 @@ def main(argv=None):
             res[thr].append(n_flow * a.steps / el)
             if thr == 1:
                 cpu[1].append(n_flow * a.steps / ec)
+            else:
+                cpu.setdefault("work2", []).append(ec)   # CPU seconds of both threads together
+                cpu.setdefault("work1", []).append(a.steps * n_flow / cpu[1][-1] if cpu[1] else float("nan"))
             mem = e.memory_bytes() / len(e.diameters)
             print(f"  segcal DEM, {thr} thread(s): {res[thr][-1]:.3g} particle-steps/s wall"
                   + (f", {cpu[1][-1]:.3g} per CPU-second" if thr == 1 else "")
@@ -202,7 +208,7 @@ def main(argv=None):
             print(f"  LAMMPS granular, 1 core: {res['lammps'][-1]:.3g} particle-steps/s wall, "
                   f"{cpu['lammps'][-1]:.3g} per CPU-second", flush=True)
     best = {k: max(v) for k, v in res.items() if v}
-    bcpu = {k: max(v) for k, v in cpu.items() if v}
+    bcpu = {k: max(v) for k, v in cpu.items() if v and k in ("lammps", 1)}
     print(f"\nbest of {a.repeat} (particle-steps per second, flowing particles; load average "
           f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores):")
     for k, v in best.items():
@@ -218,6 +224,10 @@ def main(argv=None):
     if res[1] and res[2]:
         sp = np.median([b / o for o, b in zip(res[1], res[2])])
         print(f"  speedup on 2 threads (median): {sp:.2f}   (target >= 1.8; needs 2 idle cores)")
+        if cpu.get("work2"):
+            eff = np.median([w1 / w2 for w1, w2 in zip(cpu["work1"], cpu["work2"])])
+            print(f"  2-thread work efficiency (1-thread CPU time / 2-thread CPU time): {eff:.2f}; "
+                  f"on 2 idle cores the speedup is at most {2 * eff:.2f}")
     print(f"  memory: {mem:.0f} bytes per particle (segcal state + neighbour table)")
     shutil.rmtree(work, ignore_errors=True)
     return best

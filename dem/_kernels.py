@@ -679,7 +679,8 @@ def _forces_rot_chunks(store, fric, chunk_start, pos, vel, omega, radius, n_flow
     for ch in prange(nchunk):
         F = Fb[ch]
         T = Tb[ch]
-        for i in range(n_flow):
+        # chunk ch writes only rows >= its first row (partners j > i); rows below stay unread
+        for i in range(chunk_start[ch], n_flow):
             for c in range(3):
                 F[i, c] = 0.0
                 T[i, c] = 0.0
@@ -937,7 +938,7 @@ def _gather_finish(rot, n_flow, params, nl_start, pf, pti, ptj, touch, rev_start
 
 
 @njit(cache=True, error_model="numpy", parallel=True)
-def _reduce_finish(rot, n_flow, params, Fb, Tb, F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha,
+def _reduce_finish(rot, n_flow, params, chunk_start, Fb, Tb, F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha,
                    x_ref, disp2, kick):
     """Sum the chunk buffers (in chunk order) into F, T, then _finish_one."""
     dt = params[P_DT]
@@ -954,6 +955,8 @@ def _reduce_finish(rot, n_flow, params, Fb, Tb, F, T, inv_mass, inv_inertia, pos
         ty = Tb[0, i, 1]
         tz = Tb[0, i, 2]
         for ch in range(1, nchunk):
+            if chunk_start[ch] > i:
+                break
             fx += Fb[ch, i, 0]
             fy += Fb[ch, i, 1]
             fz += Fb[ch, i, 2]
@@ -1008,11 +1011,11 @@ def _forces(model, serial, store, pos, vel, omega, radius, n_flow, params, nl_st
 
 @njit(cache=True, error_model="numpy")
 def _close(rot, serial, n_flow, params, nl_start, pf, pti, ptj, touch, rev_start, rev_pair, wall_f, wall_t,
-           F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2, kick, Fb, Tb):
+           F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2, kick, chunk_start, Fb, Tb):
     if serial:
         _finish(rot, n_flow, params, F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2, kick)
     elif rot:
-        _reduce_finish(rot, n_flow, params, Fb, Tb, F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha,
+        _reduce_finish(rot, n_flow, params, chunk_start, Fb, Tb, F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha,
                        x_ref, disp2, kick)
     else:
         _gather_finish(rot, n_flow, params, nl_start, pf, pti, ptj, touch, rev_start, rev_pair, wall_f, wall_t,
@@ -1070,7 +1073,8 @@ def prime(model, serial, pos, vel, omega, radius, inv_mass, inv_inertia, n_flow,
     _forces(model, serial, True, pos, vel, omega, radius, n_flow, params, nl_start, nl_j, hist, wall_hist,
             pf, pti, ptj, touch, rev_start, rev_pair, F, T, wall_f, wall_t, ovr, ovk, chunk_start, Fb, Tb)
     _close(model != MODEL_NORMAL, serial, n_flow, params, nl_start, pf, pti, ptj, touch, rev_start, rev_pair,
-           wall_f, wall_t, F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2, 0.0, Fb, Tb)
+           wall_f, wall_t, F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2, 0.0,
+           chunk_start, Fb, Tb)
     return _checks(n_flow, params, pos, radius, nl_start, nl_j, ovr, ovk, disp2, istate, info)
 
 
@@ -1124,7 +1128,7 @@ def run_steps(n_steps, model, serial, pos, vel, omega, radius, inv_mass, inv_ine
                 chunk_start, Fb, Tb)
         _close(rot, serial, n_flow, params, nl_start, pf, pti, ptj, touch, rev_start, rev_pair,
                wall_f, wall_t, F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2, 0.5 * dt,
-               Fb, Tb)
+               chunk_start, Fb, Tb)
         istate[I_STEP] += 1
         st = _checks(n_flow, params, pos, radius, nl_start, nl_j, ovr, ovk, disp2, istate, info)
         if st != OK:
