@@ -45,12 +45,13 @@ def test_small_chute_flows_downslope_and_keeps_every_particle(model):
         assert np.abs(sim.angular_velocities[:n]).max() > 0
 
 
-def test_resume_gives_the_same_bytes_as_an_uninterrupted_run(tmp_path):
+@pytest.mark.parametrize("threads", [1, 2])
+def test_resume_gives_the_same_bytes_as_an_uninterrupted_run(tmp_path, threads):
     scene = _tiny()
     a, b = tmp_path / "a", tmp_path / "b"
-    dem.simulate(scene, a, progress=False)
-    dem.simulate(scene, b, t_end=0.2, progress=False)       # interrupted ...
-    dem.simulate(scene, b, progress=False)                  # ... and resumed to the same end
+    dem.simulate(scene, a, progress=False, threads=threads)
+    dem.simulate(scene, b, t_end=0.2, progress=False, threads=threads)   # interrupted ...
+    dem.simulate(scene, b, progress=False, threads=threads)              # ... and resumed
     snaps_a = sorted(os.listdir(a / "snapshots"))
     assert snaps_a == sorted(os.listdir(b / "snapshots")) and len(snaps_a) == 5
     for name in snaps_a:
