@@ -25,6 +25,7 @@ paper's error bars.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -324,7 +325,27 @@ def saturation_curve(size_ratio, p_max, k):
 
 @dataclass(frozen=True)
 class SaturationFit:
-    """Result of :func:`fit_saturation`: P_max, k with 95% intervals, covariance, residuals."""
+    """Result of :func:`fit_saturation`: P_max, k with 95% intervals, covariance, residuals.
+
+    Attributes
+    ----------
+    p_max, k : float
+        Fitted parameters of eq. (13) (always finite; when ``k_identified`` is False, ``k`` is
+        the best value on the searched range, ``k <= 1e3``, and means little).
+    ci95_p_max, ci95_k : (float, float)
+        Intervals. Identified: Wald intervals. Not identified: from the profile of chi^2 in k,
+        with ``inf`` for the unbounded end (all ratios on the plateau: ``ci95_k = (low,
+        inf)``, ``ci95_p_max`` from the plateau's mean; all on the initial slope:
+        ``ci95_k = (0, high)``, ``ci95_p_max = (low, inf)``).
+    covariance : ndarray (2, 2)
+        Of (P_max, k) from the fit; may hold inf/NaN when k is not identified.
+    residuals : ndarray (m,)
+    reduced_chi2 : float
+        With weights; NaN without.
+    k_identified : bool
+        False when the data cannot bound k on one side: the constant (k -> inf) or the
+        linear (k -> 0) limit of eq. (13) fits within the interval's chi^2 threshold.
+    """
 
     p_max: float
     k: float
@@ -333,6 +354,24 @@ class SaturationFit:
     covariance: np.ndarray = field(repr=False)
     residuals: np.ndarray = field(repr=False)
     reduced_chi2: float = np.nan
+    k_identified: bool = True
+
+
+_K_GRID = np.geomspace(1e-3, 1e3, 601)
+
+
+def _profile_k(x, y, w, ks):
+    """chi^2 (weighted SSE) profiled over P_max, which enters eq. (13) linearly, for each k.
+
+    Returns (chi2 (len(ks),), P_max (len(ks),)). ``k = inf`` gives the constant model.
+    """
+    g = -np.expm1(-np.outer(ks, x - 1.0))  # (nk, m)
+    g[~np.isfinite(ks)] = 1.0
+    num = (g * w * y).sum(axis=1)
+    den = (g * g * w).sum(axis=1)
+    pm = num / den
+    chi2 = ((y[None, :] - pm[:, None] * g) ** 2 * w).sum(axis=1)
+    return chi2, pm
 
 
 def fit_saturation(size_ratios, peclets, *, ci95=None, stderr=None, confidence=0.95):
@@ -357,7 +396,15 @@ def fit_saturation(size_ratios, peclets, *, ci95=None, stderr=None, confidence=0
     SaturationFit
         Wald intervals from the fit's covariance with a t quantile (m - 2 dof). With weights,
         the covariance is scaled up by the reduced chi^2 when that exceeds 1 (scatter larger
-        than the error bars is not hidden); without, by the residual variance.
+        than the error bars is not hidden); without, by the residual variance. The fit
+        starts from the minimum of chi^2 profiled over P_max on a k grid (1e-3 .. 1e3).
+        When k is not identified (see :class:`SaturationFit`), ``k_identified`` is False and
+        the unbounded end of ``ci95_k`` is ``inf``, not a huge Wald number.
+
+    Raises
+    ------
+    ValueError
+        Bad input, or the least-squares optimiser failed (its message included).
     """
     x = np.asarray(size_ratios, dtype=float)
     y = np.asarray(peclets, dtype=float)
@@ -369,31 +416,85 @@ def fit_saturation(size_ratios, peclets, *, ci95=None, stderr=None, confidence=0
         raise ValueError(f"size_ratios = {x.tolist()}: each must be > 1 (d_l / d_s)")
     if np.unique(x).size < 3:
         raise ValueError("size_ratios: need at least 3 distinct values for 2 parameters")
+    if not 0 < confidence < 1:
+        raise ValueError(f"confidence = {confidence!r}: must be in (0, 1)")
     sigma = None
     if ci95 is not None:
         ci = np.asarray(ci95, dtype=float)
-        if ci.shape != (x.size, 2) or np.any(ci[:, 1] <= ci[:, 0]):
+        if ci.shape != (x.size, 2) or not np.all(ci[:, 1] > ci[:, 0]):
             raise ValueError(f"ci95: must have shape ({x.size}, 2) with low < high")
         sigma = (ci[:, 1] - ci[:, 0]) / (2 * 1.959964)
     elif stderr is not None:
         sigma = np.asarray(stderr, dtype=float)
-        if sigma.shape != x.shape or np.any(~(sigma > 0)):
+        if sigma.shape != x.shape or np.any(~(sigma > 0)) or not np.all(np.isfinite(sigma)):
             raise ValueError(f"stderr: must have shape {x.shape} with every value > 0")
-    p0 = (max(float(y.max()), 1e-3), 5.0)
-    popt, pcov = optimize.curve_fit(saturation_curve, x, y, p0=p0, sigma=sigma,
-                                    absolute_sigma=sigma is not None, maxfev=20000)
-    res = y - saturation_curve(x, *popt)
+    w = 1.0 / sigma ** 2 if sigma is not None else np.ones_like(x)
     dof = max(x.size - 2, 1)
-    chi2 = float(np.sum((res / sigma) ** 2)) / dof if sigma is not None else np.nan
+    q = stats.t.ppf(0.5 + confidence / 2, dof)
+
+    # profile chi^2 over k (P_max in closed form): a start that cannot run away, and the test
+    # of whether k is bounded at all
+    chi2_k, pm_k = _profile_k(x, y, w, _K_GRID)
+    chi2_inf, pm_inf = (float(v[0]) for v in _profile_k(x, y, w, np.array([np.inf])))
+    i = int(np.argmin(chi2_k))
+    start = (float(pm_k[i]), float(_K_GRID[i]))
+    try:
+        with np.errstate(over="ignore", invalid="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore", optimize.OptimizeWarning)  # judged below
+            popt, pcov = optimize.curve_fit(saturation_curve, x, y, p0=start, sigma=sigma,
+                                            absolute_sigma=sigma is not None, maxfev=20000)
+        popt = np.asarray(popt, dtype=float)
+        if not np.all(np.isfinite(popt)):
+            raise RuntimeError(f"non-finite parameters {popt.tolist()}")
+    except (RuntimeError, ValueError, FloatingPointError) as err:
+        if i in (0, _K_GRID.size - 1):  # the optimum is a limit: keep the grid's best value
+            popt, pcov = np.array(start), np.full((2, 2), np.inf)
+        else:
+            raise ValueError(f"eq. (13): the least-squares fit of P_max, k failed ({err}); "
+                             f"P_s = {y.tolist()} at d_l/d_s = {x.tolist()}") from err
+    res = y - saturation_curve(x, *popt)
+    chi2_min = float(np.sum(res ** 2 * w))
+    if chi2_min > float(chi2_k[i]) + 1e-12 * max(1.0, float(chi2_k[i])):  # the grid did better
+        popt, pcov = np.array(start), np.full((2, 2), np.inf)
+        res = y - saturation_curve(x, *popt)
+        chi2_min = float(chi2_k[i])
+    chi2 = chi2_min / dof if sigma is not None else np.nan
+    pcov = np.asarray(pcov, dtype=float)
     if sigma is not None and chi2 > 1:
         pcov = pcov * chi2
-    q = stats.t.ppf(0.5 + confidence / 2, dof)
-    se = np.sqrt(np.diag(pcov))
+    # chi^2 threshold of the profile interval: chi^2_1 with known errors, else F(1, m - 2)
+    # (the t quantile squared) on the estimated scale, as the Wald intervals
+    if sigma is not None and chi2 <= 1:
+        thresh = chi2_min + float(stats.chi2.ppf(confidence, 1))
+    else:
+        scale = chi2 if sigma is not None else chi2_min / dof
+        thresh = chi2_min + q * q * scale
+    flat = chi2_inf <= thresh          # the constant model (k -> inf) fits: no upper bound
+    linear = float(chi2_k[0]) <= thresh  # k -> 0 (a straight line) fits: no lower bound
+    with np.errstate(invalid="ignore"):
+        se = np.sqrt(np.diag(pcov))
+    identified = not (flat or linear) and bool(np.all(np.isfinite(se)))
+    if identified:
+        ci_p = (float(popt[0] - q * se[0]), float(popt[0] + q * se[0]))
+        ci_k = (float(popt[1] - q * se[1]), float(popt[1] + q * se[1]))
+    else:
+        inside = _K_GRID[chi2_k <= thresh]
+        k_lo = 0.0 if linear else float(inside.min()) if inside.size else float(popt[1])
+        k_hi = np.inf if flat else float(inside.max()) if inside.size else float(popt[1])
+        ci_k = (k_lo, k_hi)
+        if flat and not linear:  # the plateau: P_max is the (weighted) mean of the data
+            q1 = stats.t.ppf(0.5 + confidence / 2, max(x.size - 1, 1))
+            if sigma is not None:
+                s2 = 1.0 / w.sum() * max(1.0, chi2_inf / max(x.size - 1, 1))
+            else:
+                s2 = chi2_inf / max(x.size - 1, 1) / x.size
+            lo_p = min(float(pm_k[chi2_k <= thresh].min()), float(pm_inf - q1 * np.sqrt(s2)))
+            ci_p = (lo_p, max(float(pm_k[chi2_k <= thresh].max()), float(pm_inf + q1 * np.sqrt(s2))))
+        else:
+            ci_p = (float(pm_k[chi2_k <= thresh].min()), np.inf)
     return SaturationFit(
-        p_max=float(popt[0]), k=float(popt[1]),
-        ci95_p_max=(float(popt[0] - q * se[0]), float(popt[0] + q * se[0])),
-        ci95_k=(float(popt[1] - q * se[1]), float(popt[1] + q * se[1])),
-        covariance=pcov, residuals=res, reduced_chi2=chi2,
+        p_max=float(popt[0]), k=float(popt[1]), ci95_p_max=ci_p, ci95_k=ci_k,
+        covariance=pcov, residuals=res, reduced_chi2=chi2, k_identified=bool(identified),
     )
 
 

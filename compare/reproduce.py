@@ -230,7 +230,10 @@ def fit_saturation_rows(rows, column="peclet"):
         out["note"] = f"not fitted: {type(err).__name__}: {err}"
         return out
     out.update(P_max=sat.p_max, P_max_ci95=list(sat.ci95_p_max), k=sat.k, k_ci95=list(sat.ci95_k),
-               reduced_chi2=sat.reduced_chi2, weighted=ci is not None)
+               reduced_chi2=sat.reduced_chi2, weighted=ci is not None, k_identified=sat.k_identified)
+    if not sat.k_identified:
+        out["note"] = (f"k not identified: the data bound k only to [{sat.ci95_k[0]:.3g}, "
+                       f"{sat.ci95_k[1]:.3g}] (the plateau or the initial slope alone was sampled)")
     return out
 
 
@@ -364,6 +367,8 @@ def write_figures(analyses, preset, out_dir, *, run_dirs=None, saturation=None, 
         fit = None
         if saturation and "P_max" in saturation:
             fit = (saturation["P_max"], saturation["k"])
+            if saturation.get("k_identified") is False:  # labelled as such in Fig. 6
+                fit = {"P_max": fit[0], "k": fit[1], "k_identified": False}
         return fig6_peclet.plot(cols, fit=fit, out_dir=out_dir)
 
     for name, make in (("fig2_snapshots", fig2), ("fig3_com", fig3), ("fig4_profiles", fig4),
@@ -630,6 +635,8 @@ def _report(rep, echo):
         echo(f"reproduce: eq. (13), full depth: P_max = {sat['P_max']:.3g} "
              f"[{sat['P_max_ci95'][0]:.3g}, {sat['P_max_ci95'][1]:.3g}], k = {sat['k']:.3g} "
              f"[{sat['k_ci95'][0]:.3g}, {sat['k_ci95'][1]:.3g}] (paper: 7.35, 5.21)")
+        if not sat.get("k_identified", True):
+            echo(f"reproduce: eq. (13): {sat['note']}")
     elif sat:
         echo(f"reproduce: eq. (13) {sat.get('note', 'not fitted')}")
     bad = [r["run"] for r in rep.rows if r["status"] != "ok"]

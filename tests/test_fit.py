@@ -124,3 +124,33 @@ def test_saturation_bad_input():
         fit_saturation([1.5, 1.5, 2.0], [5.0, 5.0, 7.0])
     with pytest.raises(ValueError, match="ci95"):
         fit_saturation([1.2, 1.5, 2.0], [5.0, 6.0, 7.0], ci95=[[1, 0]] * 3)
+
+
+def test_saturation_on_the_plateau_reports_k_not_identified():
+    """All ratios on the plateau (the quick run's 1.7-2.0): k has no upper bound. The old fit
+    gave k = 33 +- 1e7 (or scipy's 'maximum evaluations' RuntimeError); now (low, inf)."""
+    r = np.array([1.7, 1.8, 1.9, 2.0])
+    for y in ([10.0, 10.0, 10.0, 10.0], [10.9, 10.0, 10.5, 10.2]):
+        y = np.array(y)
+        fit = fit_saturation(r, y, ci95=np.column_stack([y - 0.7, y + 0.7]))
+        assert fit.k_identified is False
+        assert fit.ci95_k[1] == np.inf and 0 <= fit.ci95_k[0] < 5
+        assert np.isfinite(fit.k) and fit.k > 0
+        assert fit.ci95_p_max[0] <= y.mean() <= fit.ci95_p_max[1] < 20  # the plateau is known
+        assert fit.p_max == pytest.approx(y.mean(), abs=0.5)
+    # well-sampled curvature: identified, finite Wald intervals (as before)
+    r = np.round(np.arange(1.1, 2.01, 0.1), 1)
+    fit = fit_saturation(r, saturation_curve(r, 7.35, 5.21), stderr=np.full(r.size, 0.2))
+    assert fit.k_identified and np.all(np.isfinite(fit.ci95_k)) and fit.ci95_k[1] - fit.ci95_k[0] < 3
+
+
+def test_saturation_optimiser_failure_is_a_clear_valueerror(monkeypatch):
+    import compare.fit as F
+
+    def fail(*a, **k):
+        raise RuntimeError("Optimal parameters not found: Number of calls to function has reached maxfev = 20000.")
+
+    monkeypatch.setattr(F.optimize, "curve_fit", fail)
+    r = np.round(np.arange(1.1, 2.01, 0.1), 1)
+    with pytest.raises(ValueError, match="eq. \\(13\\).*failed.*maxfev"):
+        fit_saturation(r, saturation_curve(r, 7.35, 5.21))

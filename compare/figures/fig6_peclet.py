@@ -45,7 +45,8 @@ def plot(results, *, fit=None, paper=PAPER_FIT, out_dir=None):
         (dense layer) with ``peclet_dense_ci_low``, ``peclet_dense_ci_high``. 1D, one length.
     fit : (float, float) or Mapping, optional
         (P_max, k) of eq. (13) fitted to these data (a mapping with keys ``P_max`` and ``k``
-        works too); drawn as a solid line.
+        works too, and ``k_identified = False`` labels k as not identified); drawn as a solid
+        line.
     paper : (float, float) or None, optional
         Reference curve (P_max, k); the paper's (7.35, 5.21) by default; None leaves it out.
     out_dir : str or path, optional
@@ -76,8 +77,11 @@ def plot(results, *, fit=None, paper=PAPER_FIT, out_dir=None):
                     mfc="none", color="tab:red", ms=6, capsize=3, label=r"dense layer, $\hat z_d$")
     if fit is not None:
         p_max, k = _pair(fit, "fit")
+        k_text = f"= {k:.2f}"
+        if isinstance(fit, dict) and fit.get("k_identified") is False:  # k unbounded on one side
+            k_text = "not identified"
         ax.plot(x, saturation(x, p_max, k), color=COLORS["fit"],
-                label=rf"eq. (13): $P_{{max}}$ = {p_max:.2f}, $k$ = {k:.2f}")
+                label=rf"eq. (13): $P_{{max}}$ = {p_max:.2f}, $k$ {k_text}")
     if paper is not None:
         p_max, k = _pair(paper, "paper")
         ax.plot(x, saturation(x, p_max, k), color=COLORS["paper"], ls="--",
