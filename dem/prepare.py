@@ -130,7 +130,7 @@ def overlaps(snapshot, wall_z=None):
 
 
 def prepare_mixed(scene, *, max_time=300.0, window=10.0, steady_tol=0.02, every=10, layer=1.0,
-                  min_time=None, threads=None, progress=False):
+                  min_time=None, threads=None, progress=False, simulation=None):
     """Run ``scene`` from its well-mixed packing to a steady bulk flow with segregation off.
 
     Parameters
@@ -155,6 +155,9 @@ def prepare_mixed(scene, *, max_time=300.0, window=10.0, steady_tol=0.02, every=
         Numba threads.
     progress : bool
         Print one line per window.
+    simulation : dem.Simulation, optional
+        Continue this one (e.g. an earlier preparation restored from its checkpoint) instead
+        of building the scene's packing; ``max_time`` is then on its clock.
 
     Returns
     -------
@@ -178,7 +181,7 @@ def prepare_mixed(scene, *, max_time=300.0, window=10.0, steady_tol=0.02, every=
         raise ValueError(f"every = {every!r}: must be an integer >= 1")
     min_time = 3 * window if min_time is None else float(min_time)
 
-    sim = Simulation(scene, threads=threads)
+    sim = Simulation(scene, threads=threads) if simulation is None else simulation
     nf = sim.n_flow
     d = np.asarray(sim.diameters[:nf], dtype=float)
     mass = d ** 3
