@@ -23,13 +23,16 @@ from __future__ import annotations
 import numpy as np
 import xarray as xr
 
-from continuum._validate import (
-    check_int_at_least,
-    check_nonnegative,
-    check_positive,
-    check_times,
+from continuum._validate import check_positive, check_times
+from continuum.solve import (
+    _Stepper,
+    cell_centres,
+    check_common,
+    initial_profile,
+    march,
+    resolve_scheme,
+    result_attrs,
 )
-from continuum.solve import MIN_CELLS, _Stepper, cell_centres, initial_profile, march, resolve_scheme
 
 
 def _velocity_profile(u, nz):
@@ -48,7 +51,7 @@ def _velocity_profile(u, nz):
     return values
 
 
-def solve_chute(S_r, D_r, u, phi_inflow, x, *, nz=200, scheme="auto", dx=None, x_tol=1e-4,
+def solve_chute(S_r, D_r, u, phi_inflow, x, *, nz=200, scheme="auto", dx=None, x_tol=3e-5,
                 max_sweeps=30, sweep_tol=1e-11, progress=False):
     """Steady concentration down a chute, phi(x, zhat), for eq. (6) with velocity u(zhat).
 
@@ -76,9 +79,7 @@ def solve_chute(S_r, D_r, u, phi_inflow, x, *, nz=200, scheme="auto", dx=None, x
         ``phi`` with dims (``x``, ``z``); attrs hold S_r, D_r, the scheme, and coordinate
         ``u`` (the velocity at the cell centres) rides along ``z``.
     """
-    S_r = float(check_nonnegative("S_r", S_r))
-    D_r = float(check_nonnegative("D_r", D_r))
-    nz = check_int_at_least("nz", nz, MIN_CELLS)
+    S_r, D_r, nz, max_sweeps, sweep_tol = check_common(S_r, D_r, nz, max_sweeps, sweep_tol)
     x = check_times("x", x)
     velocity = _velocity_profile(u, nz)
     phi_in = initial_profile(phi_inflow, nz, "phi_inflow")
@@ -86,8 +87,6 @@ def solve_chute(S_r, D_r, u, phi_inflow, x, *, nz=200, scheme="auto", dx=None, x
     if dx is not None:
         dx = float(check_positive("dx", dx))
     x_tol = float(check_positive("x_tol", x_tol))
-    max_sweeps = check_int_at_least("max_sweeps", max_sweeps, 1)
-    sweep_tol = float(check_positive("sweep_tol", sweep_tol))
 
     stepper = _Stepper(S_r, D_r, phi_in, scheme, max_sweeps, sweep_tol, capacity=velocity)
     out, stats = march(stepper, phi_in, x, dt=dx, time_tol=x_tol, progress=progress,
@@ -98,17 +97,8 @@ def solve_chute(S_r, D_r, u, phi_inflow, x, *, nz=200, scheme="auto", dx=None, x
         dims=("x", "z"),
         coords={"x": x, "z": z, "u": ("z", velocity)},
         name="phi",
-        attrs={
-            "long_name": "small-particle concentration",
-            "equation": "Thornton et al. (2012) eq. (6), steady, (x, zhat), w = 0",
-            "S_r": S_r,
-            "D_r": D_r,
-            "scheme": scheme,
-            "nz": nz,
-            "steps": stats.steps,
-            "rejected_steps": stats.rejected,
-            "sweeps": stats.sweeps,
-        },
+        attrs=result_attrs("Thornton et al. (2012) eq. (6), steady, (x, zhat), w = 0", S_r, D_r,
+                           scheme, nz, stats),
     )
     return result
 

@@ -269,6 +269,34 @@ class _Stepper:
         self.phi.setValue(old)
 
 
+def check_common(S_r, D_r, nz, max_sweeps, sweep_tol):
+    """Validate the arguments ``solve`` and ``solve_chute`` share; returns them converted."""
+    return (
+        float(check_nonnegative("S_r", S_r)),
+        float(check_nonnegative("D_r", D_r)),
+        check_int_at_least("nz", nz, MIN_CELLS),
+        check_int_at_least("max_sweeps", max_sweeps, 1),
+        float(check_positive("sweep_tol", sweep_tol)),
+    )
+
+
+def result_attrs(equation, S_r, D_r, scheme, nz, stats, **extra):
+    """The attrs every solution carries: the equation, its parameters and what it cost."""
+    return {
+        "long_name": "small-particle concentration",
+        "equation": equation,
+        "S_r": S_r,
+        "D_r": D_r,
+        "scheme": scheme,
+        "nz": nz,
+        "steps": stats.steps,
+        "rejected_steps": stats.rejected,
+        "sweeps": stats.sweeps,
+        "rhs_calls": stats.rhs_calls,
+        **extra,
+    }
+
+
 def march(stepper, phi0, times, *, dt, time_tol, progress, desc):
     """Advance ``stepper`` from phi0 at times[0] through every output time.
 
@@ -393,17 +421,13 @@ def solve(
         ``phi`` with dims (``t``, ``z``), coords ``t`` = times and ``z`` = cell centres;
         attrs record S_r, D_r, the scheme used and the solver cost.
     """
-    S_r = float(check_nonnegative("S_r", S_r))
-    D_r = float(check_nonnegative("D_r", D_r))
-    nz = check_int_at_least("nz", nz, MIN_CELLS)
+    S_r, D_r, nz, max_sweeps, sweep_tol = check_common(S_r, D_r, nz, max_sweeps, sweep_tol)
     times = check_times("times", times)
     phi0 = initial_profile(phi_initial, nz)
     scheme = resolve_scheme(scheme, S_r, D_r, nz)
     if dt is not None:
         dt = float(check_positive("dt", dt))
     time_tol = float(check_positive("time_tol", time_tol))
-    max_sweeps = check_int_at_least("max_sweeps", max_sweeps, 1)
-    sweep_tol = float(check_positive("sweep_tol", sweep_tol))
 
     if backend not in BACKENDS:
         raise ValueError(f"backend = {backend!r}: must be one of {', '.join(BACKENDS)}")
@@ -425,19 +449,8 @@ def solve(
         dims=("t", "z"),
         coords={"t": times, "z": cell_centres(nz)},
         name="phi",
-        attrs={
-            "long_name": "small-particle concentration",
-            "equation": "Thornton et al. (2012) eq. (6), 1D, no-flux walls",
-            "S_r": S_r,
-            "D_r": D_r,
-            "scheme": scheme,
-            "backend": backend,
-            "nz": nz,
-            "steps": stats.steps,
-            "rejected_steps": stats.rejected,
-            "sweeps": stats.sweeps,
-            "rhs_calls": stats.rhs_calls,
-        },
+        attrs=result_attrs("Thornton et al. (2012) eq. (6), 1D, no-flux walls", S_r, D_r, scheme,
+                           nz, stats, backend=backend),
     )
     result.z.attrs["long_name"] = "scaled height zhat"
     return (result, stats) if return_stats else result
