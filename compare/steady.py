@@ -3,15 +3,19 @@
 The paper judges steady state by eye: the centres of mass (COM) of the small and large
 particles stop moving. Here: for candidate start times t_k (from the first output time up
 to ``1 - min_tail`` of the run), the tail ``t >= t_k`` of each COM series is cut into
-``n_blocks`` consecutive blocks; their means are close to independent when a block is
-longer than the correlation time of the fluctuations. Their noise comes from the run's last
-``noise_tail`` (half, by default): the long-run variance from the mean square successive
-difference of its block means (which a linear drift does not inflate), scaled to the block
-length. Two t tests
-(``n_blocks - 1`` dof, Bonferroni-combined) look for drift: the slope of the block means,
-and the first block against the rest (which catches a saturating approach). The run is
-steady from the first t_k at which no series drifts significantly (or drifts by less than
-``tolerance``); if there is none, it is reported as not steady.
+``n_blocks`` consecutive blocks. The noise of a block mean is the larger of (a) the run's
+last ``noise_tail`` (half, by default): its long-run variance, the larger of the mean square
+successive difference of its block means (blind to a linear drift) and its windowed
+autocorrelation sum (an AR(1)-style correction for slow wandering), scaled to the block
+length; and (b) the candidate window's own scatter of block means about their line. Two
+drift measures: the linear trend's total change over the window, and the first block
+against the rest (which catches a saturating approach). A window is steady when, for every
+series, (1) neither is significant (t tests, ``n_blocks - 1`` dof, Bonferroni) and (2) the
+drift is *shown* to be within ``tolerance`` (default 0.1 d_s): its upper confidence bound
+``|drift| + q se`` is at most ``tolerance`` (an equivalence test). (2) stops a slow monotone
+creep from passing merely because the noise is large. The run is steady from the first such
+t_k; if there is none, it is reported as not steady, naming the series, the criterion it
+failed and the numbers.
 """
 
 from __future__ import annotations
@@ -41,12 +45,17 @@ class SteadyState:
     window : (float, float)
         The averaging window (t_steady, last time); NaNs when not steady.
     drift : dict
-        Per series: the fitted drift over the tail (slope * tail duration) at t_steady, or
-        at the last candidate when not steady.
+        Per series: the drift over the tail at t_steady, or at the last candidate when not
+        steady: the trend's total change (slope * tail duration) or the first block's mean
+        minus the rest's, whichever has the larger upper bound.
     noise : dict
-        Per series: the standard deviation of the block means about the line.
+        Per series: the standard deviation of one block mean.
     p_value : dict
-        Per series: the p-value of the slope at that candidate.
+        Per series: the p-value of the drift tests at that candidate.
+    upper : dict
+        Per series: the upper confidence bound of |drift| (compared with ``tolerance``).
+    tolerance : float
+        The tolerance the drifts were held to.
     reason : str
         A sentence for reports.
     """
@@ -58,6 +67,8 @@ class SteadyState:
     noise: dict = field(default_factory=dict)
     p_value: dict = field(default_factory=dict)
     reason: str = ""
+    upper: dict = field(default_factory=dict)
+    tolerance: float = np.nan
 
     def require(self):
         """Return self if steady, else raise :class:`NotSteadyError` with the reason."""
@@ -73,45 +84,134 @@ def _block_means(t, y, n_blocks):
     return tb, yb, t.size / n_blocks
 
 
-def _long_run_variance(y, n_blocks):
-    """Variance per sample of the fluctuations, from the block means of ``y`` (its final tail).
+def _acf_long_run_variance(y):
+    """Long-run variance per sample, sigma^2 (1 + 2 sum_k rho_k), of the detrended ``y``.
 
-    The mean square successive difference of the block means is blind to a linear drift, so
-    a drifting tail does not pass for noise: ``var(block mean) * block length``.
+    The autocorrelation sum is cut by Sokal's automatic window (the first M >= 5 tau_int(M)),
+    so a slow wander with a correlation time of many samples is counted (the MSSD of a few
+    block means misses it when the blocks are not much longer than that time).
+    """
+    n = y.size
+    x = np.arange(n, dtype=float)
+    r = y - np.polyval(np.polyfit(x, y, 1), x)
+    c0 = float(r @ r) / n
+    if c0 <= 0:
+        return 0.0
+    f = np.fft.rfft(r, 2 * n)
+    acov = np.fft.irfft(f * np.conj(f))[:n] / n
+    rho = acov / acov[0]
+    tau = 0.5
+    for m in range(1, n // 2):
+        tau += rho[m]
+        if m >= 5 * tau:
+            break
+    return c0 * max(2.0 * tau, 1.0)
+
+
+def _long_run_variance(y, n_blocks):
+    """Variance per sample of the fluctuations, from ``y`` (the run's final tail).
+
+    The larger of two estimates: the mean square successive difference of the block means
+    (blind to a linear drift), ``var(block mean) * block length``; and the windowed
+    autocorrelation sum of the linearly detrended series (an AR(1)-style correction for
+    fluctuations slower than the sampling, which the MSSD of correlated blocks understates).
     """
     t = np.arange(y.size, dtype=float)
     _, yb, m = _block_means(t, y, n_blocks)
     mssd = float(np.mean(np.diff(yb) ** 2)) / 2.0
-    return mssd * m
+    return max(mssd * m, _acf_long_run_variance(y))
 
 
-def _tail_test(t, y, n_blocks, lrv):
-    """Drift of one tail: slope over the tail and first block against the rest.
+@dataclass(frozen=True)
+class _Tail:
+    """The drift test of one series over one candidate window."""
 
-    Returns (drift over the tail, block noise, p-value), the p-value the smaller of the two
-    tests', doubled (Bonferroni), with a t distribution of n_blocks - 1 dof (the noise).
+    drift: float       # the larger of (trend's total change, first block - rest) [series units]
+    se: float          # its standard error
+    upper: float       # upper confidence bound of |drift| (the larger over both measures)
+    noise: float       # standard deviation of one block mean
+    p: float           # p-value of "no drift" (Bonferroni over both measures)
+    trend: float       # the linear trend's total change over the window
+    trend_se: float
+    first: float       # first block's mean minus the rest's
+    first_se: float
+
+    def failed(self, alpha, tolerance):
+        """The criteria this window fails: 'drift' (significant), 'tolerance' (not bounded)."""
+        out = []
+        if not self.p > alpha:
+            out.append("drift")
+        if not self.upper <= tolerance:
+            out.append("tolerance")
+        return out
+
+
+def _tail_test(t, y, n_blocks, lrv, alpha):
+    """Drift of one tail: the linear trend's total change, and the first block against the rest.
+
+    Block noise: the run's final-tail estimate (``lrv``, scaled to the block length) for the
+    significance tests (two t tests, n_blocks - 1 dof, Bonferroni); for the upper bound the
+    larger of that and the scatter of this window's block means about their line (n_blocks -
+    2 dof), so a window noisier than the end of the run does not borrow the end's smaller
+    noise. The upper bound of |drift|
+    is |drift| + q se with q the one-sided t quantile at alpha / 2 (two measures), i.e. a
+    TOST equivalence bound to compare with the tolerance.
     """
     tb, yb, m = _block_means(t, y, n_blocks)
-    sd = np.sqrt(max(lrv, 0.0) / m)
+    sd_final = np.sqrt(max(lrv, 0.0) / m)
     dof = n_blocks - 1
-    sxx = float(np.sum((tb - tb.mean()) ** 2))
-    slope = float(np.sum((tb - tb.mean()) * (yb - yb.mean())) / sxx)
+    dtb = tb - tb.mean()
+    sxx = float(dtb @ dtb)
+    slope = float(dtb @ (yb - yb.mean()) / sxx)
+    resid = yb - yb.mean() - slope * dtb
+    sd_here = float(np.sqrt(resid @ resid / (n_blocks - 2)))
+    sd = max(sd_final, sd_here)
+    span = t[-1] - t[0]
+    trend = slope * span
+    trend_se = sd * span / np.sqrt(sxx)
     first = float(yb[0] - yb[1:].mean())
-    if sd == 0:
-        p = 1.0 if slope == 0 and first == 0 else 0.0
+    first_se = sd * np.sqrt(1.0 + 1.0 / (n_blocks - 1))
+    # significance with the final tail's noise (a saturating approach inflates this window's
+    # scatter about a line, which would weaken the test); the bound with the larger noise
+    if sd_final == 0:
+        p = 1.0 if trend == 0 and first == 0 else 0.0
     else:
-        z1 = abs(slope) * np.sqrt(sxx) / sd
-        z2 = abs(first) / (sd * np.sqrt(1.0 + 1.0 / (n_blocks - 1)))
-        p = min(1.0, 2.0 * 2.0 * float(stats.t.sf(max(z1, z2), dof)))
-    drift = slope * (t[-1] - t[0])
-    if abs(first) > abs(drift):
-        drift = first
-    return float(drift), float(sd), p
+        z = max(abs(trend) / trend_se, abs(first) / first_se) * sd / sd_final
+        p = min(1.0, 2.0 * 2.0 * float(stats.t.sf(z, dof)))
+    q = float(stats.t.ppf(1.0 - alpha / 2.0, dof))
+    up_trend = abs(trend) + q * trend_se
+    up_first = abs(first) + q * first_se
+    if up_first > up_trend:
+        drift, se, upper = first, first_se, up_first
+    else:
+        drift, se, upper = trend, trend_se, up_trend
+    return _Tail(float(drift), float(se), float(upper), float(sd), float(p), float(trend),
+                 float(trend_se), first, float(first_se))
+
+
+def _describe(name, tail, crit, alpha, tolerance):
+    what = {"drift": f"significant drift (p = {tail.p:.2g} <= alpha = {alpha:g})",
+            "tolerance": (f"drift not shown to be within the tolerance (|drift| + q se = "
+                          f"{tail.upper:.3g} > tolerance = {tolerance:g})")}
+    return (f"{name!r} fails {' and '.join(what[c] for c in crit)}: trend {tail.trend:+.3g} "
+            f"+- {tail.trend_se:.2g}, first block - rest {tail.first:+.3g} +- {tail.first_se:.2g}, "
+            f"block noise {tail.noise:.2g}")
+
+
+REL_TOLERANCE = 0.1
 
 
 def steady_state(t, series, *, n_blocks=8, alpha=0.05, min_tail=0.25, noise_tail=0.5,
-                 tolerance=0.0, n_candidates=40):
-    """Find the time after which the centres of mass stop drifting beyond their noise.
+                 tolerance=None, rel_tolerance=REL_TOLERANCE, n_candidates=40):
+    """Find the time after which the centres of mass demonstrably stop drifting.
+
+    A candidate window [t_k, end] is steady when, for every series, (1) no drift is
+    significant (the trend's total change over the window and the first block against the
+    rest, t tests on block means, Bonferroni) **and** (2) the drift is shown to be smaller
+    than ``tolerance``: its upper confidence bound ``|drift| + q se`` (q: one-sided t
+    quantile at alpha / 2, n_blocks - 1 dof) is at most ``tolerance``. (2) is what stops a
+    slow monotone creep from passing as steady merely because the noise hides it: large
+    noise widens the bound, and the run is then called not steady ("run longer") instead.
 
     Parameters
     ----------
@@ -128,19 +228,34 @@ def steady_state(t, series, *, n_blocks=8, alpha=0.05, min_tail=0.25, noise_tail
         Shortest steady tail accepted, as a fraction of the run's duration, in (0, 1).
     noise_tail : float
         Fraction of the run, at its end, from which the noise of the block means is
-        estimated (at least ``min_tail``). Slow fluctuations of the centres of mass (a few
-        hundred sqrt(d_s/g) in a small box) need a long stretch to be measured; the mean
-        square successive difference is blind to linear and insensitive to slow trends, so
-        a stretch that still holds the end of the transient only makes the test cautious.
-    tolerance : float
-        A drift smaller than this over the tail counts as steady whatever its p-value
-        (units of the series; 0 = statistics only).
+        estimated (at least ``min_tail``): the larger of the mean square successive
+        difference of its block means and its windowed autocorrelation sum (detrended).
+        The candidate window's own scatter about its trend is used when larger.
+    tolerance : float, optional
+        The largest drift of a series over the window that counts as steady [units of the
+        series: d_s for centres of mass], > 0; ``inf`` turns (2) off (statistics only, the
+        behaviour before). Default: ``rel_tolerance`` times the gap between the centres of
+        mass (the largest minus the smallest series mean over the final ``noise_tail``);
+        with a single series and no ``tolerance``, (2) is off.
+    rel_tolerance : float
+        Default 0.1. Why the COM gap: by eq. (7) the gap between the large and small
+        centres of mass grows about in proportion to P_s while P_s is small (h = 10 d_s:
+        gap 0.82, 1.52, 2.13, 3.26, 3.96 d_s at P_s = 1, 1.9, 2.8, 5, 7.35), so a drift of
+        10 % of the gap is a bias of roughly 10-15 % in P_s at small ratios (more where
+        P_s saturates, where P_s is weakly determined anyway). A weakly segregating run
+        (ratio 1.1, gap ~1.5 d_s in the quick box) is held to ~0.15 d_s; the paper-depth
+        ratio-2 run (gap 9.2 d_s) to ~0.9 d_s, above its stationary wander (+-0.15 d_s over a
+        few hundred time units).
     n_candidates : int
         Number of candidate start times.
 
     Returns
     -------
     SteadyState
+        ``drift``: per series the drift (the measure with the larger upper bound), ``noise``:
+        the block noise, ``p_value``, ``upper``: the upper bound of |drift|; at t_steady, or
+        at the last candidate when not steady. ``reason`` names the series that failed, the
+        criterion and the numbers.
     """
     if hasattr(series, "data_vars"):
         series = {k[4:]: series[k].values for k in ("com_small", "com_large") if k in series}
@@ -171,41 +286,58 @@ def steady_state(t, series, *, n_blocks=8, alpha=0.05, min_tail=0.25, noise_tail
         raise ValueError(f"min_tail = {min_tail!r}: must be in (0, 1)")
     if not 0 < noise_tail <= 1:
         raise ValueError(f"noise_tail = {noise_tail!r}: must be in (0, 1]")
-    if not tolerance >= 0:
-        raise ValueError(f"tolerance = {tolerance!r}: must be >= 0")
+    if tolerance is not None and not tolerance > 0:
+        raise ValueError(f"tolerance = {tolerance!r}: must be > 0 (inf: no tolerance test)")
+    if not 0 < rel_tolerance:
+        raise ValueError(f"rel_tolerance = {rel_tolerance!r}: must be > 0")
     span = t[-1] - t[0]
     k_final = int(np.searchsorted(t, t[-1] - max(min_tail, noise_tail) * span))
     if t.size - k_final < 2 * n_blocks:
         raise ValueError(f"min_tail = {min_tail!r}: the final tail holds {t.size - k_final} "
                          f"times, fewer than 2 * n_blocks = {2 * n_blocks}")
     lrv = {k: _long_run_variance(v[k_final:], n_blocks) for k, v in data.items()}
+    if tolerance is None:
+        if len(data) >= 2:
+            means = [float(v[k_final:].mean()) for v in data.values()]
+            tolerance = rel_tolerance * (max(means) - min(means))
+            if not tolerance > 0:
+                raise ValueError("tolerance: the centres of mass coincide (no gap to scale "
+                                 "rel_tolerance by); give an absolute tolerance")
+        else:
+            tolerance = np.inf
     cands = t[0] + np.linspace(0.0, 1.0 - min_tail, n_candidates) * span
     last = None
     for tk in cands:
         k0 = int(np.searchsorted(t, tk))
         if t.size - k0 < 2 * n_blocks:
             break
-        res = {k: _tail_test(t[k0:], v[k0:], n_blocks, lrv[k]) for k, v in data.items()}
+        res = {k: _tail_test(t[k0:], v[k0:], n_blocks, lrv[k], alpha) for k, v in data.items()}
         last = (t[k0], res)
-        ok = all(p > alpha or abs(d) <= tolerance for d, _, p in res.values())
-        if ok:
+        if all(not r.failed(alpha, tolerance) for r in res.values()):
             ts = float(t[k0])
+            worst = max(res, key=lambda k: res[k].upper)
             return SteadyState(
                 steady=True, t_steady=ts, window=(ts, float(t[-1])),
-                drift={k: r[0] for k, r in res.items()}, noise={k: r[1] for k, r in res.items()},
-                p_value={k: r[2] for k, r in res.items()},
+                drift={k: r.drift for k, r in res.items()}, noise={k: r.noise for k, r in res.items()},
+                p_value={k: r.p for k, r in res.items()}, upper={k: r.upper for k, r in res.items()},
+                tolerance=float(tolerance),
                 reason=(f"steady from t = {ts:g}: over [{ts:g}, {t[-1]:g}] no centre of mass "
-                        f"drifts beyond its noise (p > {alpha:g})"),
+                        f"drifts beyond its noise (p > {alpha:g}) and every drift is within "
+                        f"{tolerance:g} (largest bound {res[worst].upper:.3g}, {worst!r})"),
             )
     tk, res = last if last is not None else (t[0], {})
-    worst = max(res, key=lambda k: abs(res[k][0])) if res else None
-    why = (f"not steady: even over the last {min_tail:.0%} of the run (t >= {tk:g}) the centre "
-           f"of mass of {worst!r} drifts by {res[worst][0]:.3g} (noise {res[worst][1]:.2g}, "
-           f"p = {res[worst][2]:.2g}); run longer" if worst else "not steady: too few times")
+    if res:
+        failing = {k: r.failed(alpha, tolerance) for k, r in res.items()}
+        parts = [_describe(k, res[k], c, alpha, tolerance) for k, c in failing.items() if c]
+        why = (f"not steady: even over the last {min_tail:.0%} of the run (t >= {tk:g}) "
+               + "; ".join(parts) + "; run longer")
+    else:
+        why = "not steady: too few times"
     return SteadyState(
         steady=False, t_steady=np.nan, window=(np.nan, np.nan),
-        drift={k: r[0] for k, r in res.items()}, noise={k: r[1] for k, r in res.items()},
-        p_value={k: r[2] for k, r in res.items()}, reason=why,
+        drift={k: r.drift for k, r in res.items()}, noise={k: r.noise for k, r in res.items()},
+        p_value={k: r.p for k, r in res.items()}, upper={k: r.upper for k, r in res.items()},
+        tolerance=float(tolerance), reason=why,
     )
 
 
