@@ -425,26 +425,29 @@ def _guess(t, z, y, t_initial, init, zc):
     return np.array([math.log(S0), math.log(S0 / P0)])
 
 
-def _check_changes(y, threshold=-0.25):
+def _check_changes(y, threshold=1.5):
     """Refuse data whose changes between profiles look like noise alone (before fitting).
 
-    With d_i = phi_i - phi_(i-1), steady data have corr(d_i, d_(i+1)) = -1/2 (the two
-    differences share one noisy profile with opposite signs), whatever the noise and its
-    correlation along z; a transient moves in one direction, so successive changes are
-    positively correlated. Needs >= 3 profiles (else the fit's own checks decide).
+    With D(k) the mean squared difference of profiles k apart, steady data with noise
+    independent between profiles have D(k) = 2 sigma^2 n at every lag, whatever the noise's
+    correlation along z; a transient's D grows with the lag. The ratio of D over the long
+    lags (k >= half the number of profiles) to D(1) is ~1 for steady data, refused below
+    ``threshold``. Needs >= 3 profiles (else the fit's own checks decide).
     """
-    if y.shape[0] < 3:
+    m = y.shape[0]
+    if m < 3:
         return
-    d = np.diff(y, axis=0)
-    num = float(np.sum(d[:-1] * d[1:]))
-    den = float(np.sqrt(np.sum(d[:-1] ** 2) * np.sum(d[1:] ** 2)))
-    rho = num / den if den > 0 else -0.5
-    if rho < threshold:
+    def msd(k):
+        return float(np.mean(np.sum((y[k:] - y[:-k]) ** 2, axis=1)))
+    d1 = msd(1)
+    long = np.mean([msd(k) for k in range(max(2, (m + 1) // 2), m)])
+    ratio = long / d1 if d1 > 0 else 1.0
+    if ratio < threshold:
         raise NotIdentifiableError(
-            f"the profiles do not change in time beyond the noise: successive changes "
-            f"phi_i - phi_(i-1) have correlation {rho:.2f} (noise alone gives -0.5; a transient "
-            f"> 0; refused below {threshold}). Steady profiles identify only P_s = S_r / D_r "
-            "(use fit_peclet), not S_r and D_r")
+            f"the profiles do not change in time beyond the noise: profiles far apart in time "
+            f"differ no more than neighbouring ones (mean squared difference at long lags / at "
+            f"lag one = {ratio:.2f}; noise alone gives 1; refused below {threshold}). Steady "
+            "profiles identify only P_s = S_r / D_r (use fit_peclet), not S_r and D_r")
 
 
 def _fd_jacobian(model, x, h):
