@@ -35,7 +35,7 @@ from scipy.integrate import trapezoid
 from continuum import steady_profile
 
 __all__ = ["PecletFit", "SaturationFit", "fit_peclet", "fit_profiles", "fit_saturation",
-           "saturation_curve"]
+           "saturation_curve", "block_correlations", "independent_blocks", "integrated_time"]
 
 _P_MAX_FIT = 1.0e3
 _TAPER = 6.0  # Bartlett window length in correlation lengths
@@ -225,9 +225,86 @@ def _model_variance(r, c, proj, corr_points):
     return var, dof
 
 
+# --------------------------------------------------------------------------- time blocks
+def block_correlations(n_blocks, block_tau):
+    """Correlations rho_k (k = 0..n_blocks-1) of consecutive block means of an AR(1) process.
+
+    ``block_tau`` is the process's correlation time in units of the block length (exponential
+    correlation exp(-|s| / tau) in continuous time). Var of a block mean is
+    ``2 a (1 - a (1 - e^{-1/a}))`` and the covariance at lag k >= 1 is
+    ``a^2 (1 - e^{-1/a})^2 e^{-(k-1)/a}`` (both in units of the process variance), a = tau / L.
+    """
+    rho = np.zeros(n_blocks)
+    rho[0] = 1.0
+    a = float(block_tau or 0.0)
+    if a <= 0:
+        return rho
+    e = -np.expm1(-1.0 / a)
+    var = 2.0 * a * (1.0 - a * e)
+    k = np.arange(1, n_blocks)
+    rho[1:] = a * a * e * e * np.exp(-(k - 1) / a) / var
+    return rho
+
+
+def _correlated_mean_factor(n, rho):
+    """Var(mean of n equicorrelated-by-lag values) / E[sample variance / n] for correlations rho.
+
+    ``f / g``: f = 1 + 2 sum_k (1 - k/n) rho_k inflates the variance of the mean, and the
+    sample variance is low by g = 1 - 2 / (n (n - 1)) sum_k (n - k) rho_k.
+    """
+    k = np.arange(1, n)
+    f = 1.0 + 2.0 * float(np.sum((1.0 - k / n) * rho[1:n]))
+    g = 1.0 - 2.0 / (n * (n - 1)) * float(np.sum((n - k) * rho[1:n]))
+    return f / max(g, 1e-3)
+
+
+def integrated_time(t, series):
+    """Integrated autocorrelation time [units of t] of the slowest of ``series`` over ``t``.
+
+    Per series the larger of two estimates: the autocorrelation of the linearly detrended
+    series summed up to Sokal's automatic window (the first M >= 5 tau(M)), tau =
+    sum_{k in -M..M} rho_k * dt / 2 (it sees slow components but is biased low when tau is
+    not much shorter than the window); and the AR(1) time -dt / ln(rho_1) from the lag-1
+    autocorrelation of the mean-removed series with Kendall's bias correction
+    rho_1 + (1 + 4 rho_1) / n (better for a short window). 0 for fewer than 8 times.
+    """
+    from compare.steady import _acf_long_run_variance
+
+    t = np.asarray(t, dtype=float)
+    if t.size < 8:
+        return 0.0
+    dt = float(np.mean(np.diff(t)))
+    out = 0.0
+    for y in series:
+        y = np.asarray(y, dtype=float)
+        x = np.arange(y.size, dtype=float)
+        r = y - np.polyval(np.polyfit(x, y, 1), x)
+        c0 = float(r @ r) / r.size
+        if c0 > 0:
+            out = max(out, _acf_long_run_variance(y) / (2.0 * c0) * dt)
+        d = y - y.mean()
+        if float(d @ d) > 0:
+            r1 = float(d[:-1] @ d[1:]) / float(d @ d)
+            if r1 > 0:
+                r1 = min(r1 + (1.0 + 4.0 * r1) / y.size, 0.999)
+                out = max(out, -dt / np.log(r1))
+    return out
+
+
+def independent_blocks(duration, tau, n_blocks, *, spacing=2.0):
+    """How many consecutive time blocks of a window are close to independent.
+
+    ``min(n_blocks, floor(duration / (spacing * tau)))``, at least 2: a block should be at
+    least ``spacing`` (default 2) integrated autocorrelation times long.
+    """
+    if not tau > 0:
+        return int(n_blocks)
+    return int(max(2, min(n_blocks, np.floor(duration / (spacing * tau)))))
+
+
 # --------------------------------------------------------------------------- P_s
 def fit_peclet(zhat, phi, *, phi0=None, correlation_length=None, method="auto",
-               confidence=0.95, scaling=None):
+               confidence=0.95, scaling=None, block_tau=None):
     """Fit P_s of the steady profile, eq. (7), to a measured phi(zhat) (only P_s is free).
 
     Parameters
@@ -250,10 +327,19 @@ def fit_peclet(zhat, phi, *, phi0=None, correlation_length=None, method="auto",
         Level of the interval ``ci95`` (default 0.95).
     scaling : str, optional
         Label stored on the result (``"f"`` or ``"d"``).
+    block_tau : float, optional
+        ``blocks``: the correlation time of the fluctuations in units of the block length
+        (e.g. of the centres of mass, :func:`integrated_time`). The spread of block P_s is
+        then corrected for the correlation of consecutive blocks (AR(1),
+        :func:`block_correlations`): the variance of their mean grows and their sample
+        variance is low. Default: blocks taken as independent.
 
     Returns
     -------
     PecletFit
+        ``blocks``: a t interval with n_blocks - 1 dof, its standard error at least the
+        mean profile's own least-squares (iid) standard error ``se_iid``, so blocks that do
+        not differ (a flow that stopped) cannot give a zero-width interval.
     """
     z, y = _check_profile(zhat, phi)
     if method not in ("auto", "hac", "blocks"):
@@ -293,8 +379,14 @@ def fit_peclet(zhat, phi, *, phi0=None, correlation_length=None, method="auto",
                             for yb in blocks])
         nb = block_p.size
         se = float(np.std(block_p, ddof=1) / np.sqrt(nb))
+        if block_tau is not None and block_tau > 0:
+            factor = _correlated_mean_factor(nb, block_correlations(nb, block_tau))
+            se *= np.sqrt(factor)
+            n_eff = float(nb / factor) if factor > 1 else float(nb)
+        else:
+            n_eff = float(nb)
+        se = max(se, float(se_iid))  # the floor: the mean profile's own model-based error
         dof = nb - 1
-        n_eff = float(nb)
     else:
         w = _mean_weights(z)
         if given_phi0:
@@ -505,9 +597,14 @@ def fit_profiles(profiles, *, window=None, n_blocks=5, kappa=0.01, require_stead
 
     Steps: the centre-of-mass steady-state test (:func:`compare.steady_state`) gives the
     averaging window (unless ``window`` is given); the profiles are averaged over it
-    (``phi`` from the mean volumes) and over ``n_blocks`` consecutive blocks of it; b, s_f
-    and s_d come from the averaged stress and density (eqs. 11-12); each scaling (eq. 9)
-    is fitted with :func:`fit_peclet`, with the block interval when there are >= 4 blocks.
+    (``phi`` from the mean volumes) and over ``n_blocks`` consecutive blocks of it -- fewer
+    (at least 2), merged, when a block would be shorter than twice the integrated
+    autocorrelation time of the centres of mass over the window
+    (:func:`integrated_time`, :func:`independent_blocks`); b, s_f and s_d come from the
+    averaged stress and density (eqs. 11-12); each scaling (eq. 9) is fitted with
+    :func:`fit_peclet`, with the block interval (t quantile, blocks - 1 dof, corrected for
+    the remaining AR(1) correlation of consecutive blocks, floored by the mean profile's
+    least-squares error) when ``n_blocks >= 4``.
 
     Parameters
     ----------
@@ -532,7 +629,9 @@ def fit_profiles(profiles, *, window=None, n_blocks=5, kappa=0.01, require_stead
         ``bounds`` (Dataset: b, s_f, s_d, ...), ``f`` and ``d`` (:class:`PecletFit` for
         zhat_f and zhat_d; ``d`` is None when s_d is undefined), ``f_hac`` and ``d_hac``
         (the mean profile fitted with ``method="hac"``: its interval also counts the
-        systematic misfit of eq. (7) as correlated error), ``size_ratio``.
+        systematic misfit of eq. (7) as correlated error), ``size_ratio``, ``tau`` (the
+        centres of mass' integrated autocorrelation time over the window [t]),
+        ``n_blocks_used`` (blocks after merging; None without blocks).
     """
     from compare.bounds import flow_bounds, scale
     from compare.steady import steady_state
@@ -553,10 +652,18 @@ def fit_profiles(profiles, *, window=None, n_blocks=5, kappa=0.01, require_stead
         raise ValueError(f"window = {window!r}: must be (t_start, t_end) with t_start < t_end")
     avg = time_average(profiles, t0, t1)
     bounds = flow_bounds(avg, kappa=kappa)
-    n_times = int(profiles.sel(t=slice(t0, t1)).sizes["t"])
-    blocks = block_average(profiles, n_blocks, t0, t1) if 4 <= n_blocks <= n_times else None
+    sel = profiles.sel(t=slice(t0, t1))
+    n_times = int(sel.sizes["t"])
+    # blocks at least two correlation times of the centres of mass long: merged if shorter
+    coms = [sel[k].values for k in ("com_small", "com_large") if k in sel]
+    tau = integrated_time(sel.t.values, coms) if coms else 0.0
+    duration = float(sel.t.values[-1] - sel.t.values[0]) if n_times > 1 else 0.0
+    n_use = independent_blocks(duration, tau, n_blocks) if n_blocks >= 4 else n_blocks
+    blocks = block_average(profiles, n_use, t0, t1) if 4 <= n_blocks <= n_times else None
+    block_tau = tau / (duration / n_use) if blocks is not None and duration > 0 and tau > 0 else None
     out = {"steady": st, "window": (t0, t1), "average": avg, "bounds": bounds,
-           "size_ratio": profiles.attrs.get("size_ratio")}
+           "size_ratio": profiles.attrs.get("size_ratio"), "tau": tau,
+           "n_blocks_used": n_use if blocks is not None else None}
     for key, top in (("f", float(bounds.s_f)), ("d", float(bounds.s_d))):
         if not np.isfinite(top) or top <= float(bounds.b):
             out[key] = None
@@ -568,7 +675,9 @@ def fit_profiles(profiles, *, window=None, n_blocks=5, kappa=0.01, require_stead
         else:
             phi = sc.phi.values
         ell = sc.attrs.get("correlation_length")
-        out[key] = fit_peclet(zhat, phi, correlation_length=ell, scaling=key)
+        out[key] = fit_peclet(zhat, phi, correlation_length=ell, scaling=key,
+                              method="blocks" if blocks is not None else "auto",
+                              block_tau=block_tau if blocks is not None else None)
         # the same mean profile, interval from its correlated residuals (misfit included)
         out[key + "_hac"] = (fit_peclet(zhat, sc.phi.values, correlation_length=ell,
                                         method="hac", scaling=key)
@@ -579,7 +688,8 @@ def fit_profiles(profiles, *, window=None, n_blocks=5, kappa=0.01, require_stead
 # --------------------------------------------------------------------------- segcal fit
 def _ci_text(fit):
     lo, hi = fit.ci95
-    how = (f"spread of {fit.block_peclets.size} time blocks" if fit.method == "blocks"
+    how = (f"spread of {fit.block_peclets.size} time blocks, t with {fit.block_peclets.size - 1} dof, "
+           f"n_eff = {fit.n_eff:.1f}" if fit.method == "blocks"
            else f"correlated-residual model, n_eff = {fit.n_eff:.1f}")
     return (f"P_s = {fit.peclet:.3f}, 95% [{lo:.3f}, {hi:.3f}] ({how}); phi0 = {fit.phi0:.3f}; "
             f"naive iid interval [{fit.ci95_iid[0]:.3f}, {fit.ci95_iid[1]:.3f}]")

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from scipy import stats
 from scipy.ndimage import gaussian_filter1d
 
 from compare.fit import fit_peclet, fit_saturation, saturation_curve
@@ -154,3 +155,114 @@ def test_saturation_optimiser_failure_is_a_clear_valueerror(monkeypatch):
     r = np.round(np.arange(1.1, 2.01, 0.1), 1)
     with pytest.raises(ValueError, match="eq. \\(13\\).*failed.*maxfev"):
         fit_saturation(r, saturation_curve(r, 7.35, 5.21))
+
+
+def _ar1_blocks(rng, z, nt, nb, tau, sd):
+    """Profile perturbations smooth in z (4 points) and AR(1) in time (tau samples), averaged
+    over nb consecutive time blocks of nt // nb samples: blocks whose means are correlated."""
+    a = np.exp(-1.0 / tau)
+    w = gaussian_filter1d(rng.normal(0, 1, (nt + 50, z.size)), 4, axis=1, mode="wrap")
+    w /= w.std()
+    e = np.zeros((nt, z.size))
+    x = w[0]
+    for i in range(1, nt + 50):
+        x = a * x + np.sqrt(1 - a * a) * w[i]
+        if i >= 50:
+            e[i - 50] = x
+    return sd * e.reshape(nb, nt // nb, z.size).mean(axis=1)
+
+
+def test_block_correlations_of_ar1_block_means():
+    from compare.fit import block_correlations
+
+    rho = block_correlations(5, 0.5)  # blocks two correlation times long
+    assert rho[0] == 1 and rho[1] == pytest.approx(0.329, abs=2e-3)
+    assert np.all(np.diff(rho) < 0) and np.all(block_correlations(4, 0.0)[1:] == 0)
+    # check against simulation: lag-1 correlation of means of 40-sample blocks, tau = 20
+    rng = np.random.default_rng(0)
+    a, n = np.exp(-1 / 20), 400_000
+    x = np.empty(n)
+    x[0] = 0.0
+    w = rng.normal(0, np.sqrt(1 - a * a), n)
+    for i in range(1, n):
+        x[i] = a * x[i - 1] + w[i]
+    m = x.reshape(-1, 40).mean(axis=1)
+    assert np.corrcoef(m[:-1], m[1:])[0, 1] == pytest.approx(block_correlations(2, 0.5)[1], abs=0.05)
+
+
+@pytest.mark.parametrize("n_blocks", [5, 3])
+def test_correlated_blocks_interval_covers_truth(n_blocks):
+    """Truth known, blocks correlated in time (tau = 30 samples; 200 samples in 5 blocks of 40
+    or, merged as fit_profiles does for blocks shorter than 2 tau, 3 blocks). Measured over
+    100 seeded trials: the uncorrected 5-block interval covers 86, the AR(1)-corrected one 96."""
+    z = np.linspace(0, 1, 100)
+    truth = steady_profile(z, 0.5, 7.35)
+    rng = np.random.default_rng(2012)
+    nt = 200 if n_blocks == 5 else 198
+    covered = 0
+    for _ in range(100):
+        blocks = truth + _ar1_blocks(rng, z, nt, n_blocks, 30, 0.05)
+        fit = fit_peclet(z, blocks, method="blocks", block_tau=30 / (nt / n_blocks))
+        covered += fit.ci95[0] <= 7.35 <= fit.ci95[1]
+        assert fit.n_eff < n_blocks  # correlated blocks count as fewer
+    assert covered >= 90, covered
+
+
+def test_identical_blocks_do_not_give_a_zero_width_interval():
+    """A flow that stopped: every block the same profile. The block spread is 0; the interval
+    falls back to the mean profile's own least-squares error."""
+    z = np.linspace(0, 1, 120)
+    rng = np.random.default_rng(5)
+    one = steady_profile(z, 0.5, 7.35) + correlated_noise(rng, z.size, 0.02, 3)
+    fit = fit_peclet(z, np.tile(one, (5, 1)))
+    assert np.ptp(fit.block_peclets) == 0
+    lo, hi = fit.ci95
+    assert hi - lo > 0
+    assert fit.stderr == pytest.approx((fit.ci95_iid[1] - fit.ci95_iid[0]) / 2
+                                       / stats.t.ppf(0.975, z.size - 1), rel=1e-6)
+    assert (hi - lo) / 2 == pytest.approx(stats.t.ppf(0.975, 4) * fit.stderr, rel=1e-6)  # t, 4 dof
+
+
+def _run_with_com_noise(tau, seed=0):
+    """A steady synthetic (t, z) run (P_s 7.35 on 1 <= z <= 21) whose centres of mass
+    fluctuate as AR(1) with correlation time ``tau`` [t]; t = 0 .. 995 every 5."""
+    import xarray as xr
+    from scipy.special import expit
+
+    rng = np.random.default_rng(seed)
+    z = np.arange(-2.0, 26.0, 0.1)
+    t = np.arange(0.0, 1000.0, 5.0)
+    b, s = 1.0, 21.0
+    zhat = np.clip((z - b) / (s - b), 0, 1)
+    vol = 0.58 * (expit((z - b + 0.5) / 0.2) - expit((z - s - 0.5) / 0.2)) + 1e-3
+    phi = np.clip(steady_profile(zhat, 0.5, 7.35)[None] + 0.01 * rng.normal(size=(t.size, z.size)), 0, 1)
+    stress = 30.0 * np.clip((s - z) / (s - b), 0, 1)
+
+    def com():
+        a = np.exp(-5.0 / tau) if tau > 0 else 0.0
+        x = np.zeros(t.size)
+        for i in range(1, t.size):
+            x[i] = a * x[i - 1] + np.sqrt(1 - a * a) * rng.normal()
+        return 0.05 * x
+
+    full = lambda v: np.broadcast_to(v, (t.size, z.size)).copy()  # noqa: E731
+    ds = xr.Dataset({"volume": (("t", "z"), full(vol)), "volume_small": (("t", "z"), phi * vol),
+                     "volume_large": (("t", "z"), (1 - phi) * vol),
+                     "density": (("t", "z"), full(vol * 6 / np.pi)), "stress_zz": (("t", "z"), full(stress)),
+                     "com_small": ("t", 8.0 + com()), "com_large": ("t", 14.0 + com())},
+                    coords={"t": t, "z": z}, attrs={"width": 0.5, "size_ratio": 2.0})
+    ds["phi"] = ds.volume_small / ds.volume
+    return ds
+
+
+def test_fit_profiles_merges_blocks_shorter_than_two_correlation_times():
+    from compare.fit import fit_profiles
+
+    fast = fit_profiles(_run_with_com_noise(0.0), window=(500.0, 995.0))
+    assert fast["n_blocks_used"] == 5 and fast["f"].block_peclets.size == 5
+    slow = fit_profiles(_run_with_com_noise(100.0), window=(500.0, 995.0))
+    assert 40 < slow["tau"] < 250
+    # 495 time units, tau ~ 100: at most 2 blocks of >= 2 tau
+    assert slow["n_blocks_used"] == max(2, int(495 // (2 * slow["tau"])))
+    assert slow["f"].block_peclets.size == slow["n_blocks_used"] < 5
+    assert slow["f"].method == "blocks"
