@@ -570,7 +570,9 @@ def fit_saturation(size_ratios, peclets, *, ci95=None, stderr=None, confidence=0
         ci_p = (float(popt[0] - q * se[0]), float(popt[0] + q * se[0]))
         ci_k = (float(popt[1] - q * se[1]), float(popt[1] + q * se[1]))
     else:
-        inside = _K_GRID[chi2_k <= thresh]
+        ok = chi2_k <= thresh
+        inside = _K_GRID[ok]
+        pm_in = np.append(pm_k[ok], pm_inf if flat else popt[0])
         k_lo = 0.0 if linear else float(inside.min()) if inside.size else float(popt[1])
         k_hi = np.inf if flat else float(inside.max()) if inside.size else float(popt[1])
         ci_k = (k_lo, k_hi)
@@ -580,10 +582,10 @@ def fit_saturation(size_ratios, peclets, *, ci95=None, stderr=None, confidence=0
                 s2 = 1.0 / w.sum() * max(1.0, chi2_inf / max(x.size - 1, 1))
             else:
                 s2 = chi2_inf / max(x.size - 1, 1) / x.size
-            lo_p = min(float(pm_k[chi2_k <= thresh].min()), float(pm_inf - q1 * np.sqrt(s2)))
-            ci_p = (lo_p, max(float(pm_k[chi2_k <= thresh].max()), float(pm_inf + q1 * np.sqrt(s2))))
+            lo_p = min(float(pm_in.min()), float(pm_inf - q1 * np.sqrt(s2)))
+            ci_p = (lo_p, max(float(pm_in.max()), float(pm_inf + q1 * np.sqrt(s2))))
         else:
-            ci_p = (float(pm_k[chi2_k <= thresh].min()), np.inf)
+            ci_p = (float(pm_in.min()), np.inf)
     return SaturationFit(
         p_max=float(popt[0]), k=float(popt[1]), ci95_p_max=ci_p, ci95_k=ci_k,
         covariance=pcov, residuals=res, reduced_chi2=chi2, k_identified=bool(identified),
