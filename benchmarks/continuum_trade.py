@@ -195,6 +195,27 @@ def run_times(S_r: float, full: bool) -> np.ndarray:
     return np.array([0.0, T_TRANSIENT / S_r, 0.7 * te, te])
 
 
+def _timed(row, limit, call):
+    """Run ``call()`` under a CPU-time limit, recording its CPU and wall time on ``row``.
+
+    Returns its result, or None with ``row.status`` saying why (a solve that gives up or runs
+    out of time is a result, not a crash).
+    """
+    _start_limit(limit)
+    c0, w0 = time.process_time(), time.perf_counter()
+    try:
+        return call()
+    except Timeout:
+        row.status = f"cpu>{limit:g}s"
+    except Exception as exc:
+        row.status = f"{type(exc).__name__}"
+        row.extra["error"] = str(exc)
+    finally:
+        _stop_limit()
+        row.cpu_s, row.wall_s = time.process_time() - c0, time.perf_counter() - w0
+    return None
+
+
 def run_fipy(Ps, group, nz, scheme, ref, *, full=True, time_tol=1e-4, dt_units=None, limit=120):
     S_r = Ps * D_R
     times = run_times(S_r, full)
@@ -204,20 +225,10 @@ def run_fipy(Ps, group, nz, scheme, ref, *, full=True, time_tol=1e-4, dt_units=N
     kw = dict(nz=nz, scheme=scheme, time_tol=time_tol, return_stats=True)
     if dt_units is not None:
         kw["dt"] = dt_units / S_r
-    _start_limit(limit)
-    c0, w0 = time.process_time(), time.perf_counter()
-    try:
-        phi, stats = solve(S_r, D_R, PHI0, times, **kw)
-    except Timeout:
-        row.status = f"cpu>{limit:g}s"
+    result = _timed(row, limit, lambda: solve(S_r, D_R, PHI0, times, **kw))
+    if result is None:
         return row
-    except Exception as exc:  # a solve that gives up is a result, not a crash
-        row.status = f"{type(exc).__name__}"
-        row.extra["error"] = str(exc)
-        return row
-    finally:
-        _stop_limit()
-        row.cpu_s, row.wall_s = time.process_time() - c0, time.perf_counter() - w0
+    phi, stats = result
     row.steps, row.sweeps = stats.steps, stats.sweeps
     measure(row, phi.values, times, ref, Ps)
     return row
@@ -227,20 +238,10 @@ def run_peer(Ps, group, nz, flux, tol, ref, *, full=True, auto=False, limit=60):
     S_r = Ps * D_R
     times = run_times(S_r, full)
     row = Row(Ps, group, "peer", flux, auto, nz, f"rtol={tol:.0e}")
-    _start_limit(limit)
-    c0, w0 = time.process_time(), time.perf_counter()
-    try:
-        phi, nfev = peer_solve(S_r, D_R, PHI0, times, nz, flux, tol)
-    except Timeout:
-        row.status = f"cpu>{limit:g}s"
+    result = _timed(row, limit, lambda: peer_solve(S_r, D_R, PHI0, times, nz, flux, tol))
+    if result is None:
         return row
-    except Exception as exc:
-        row.status = f"{type(exc).__name__}"
-        row.extra["error"] = str(exc)
-        return row
-    finally:
-        _stop_limit()
-        row.cpu_s, row.wall_s = time.process_time() - c0, time.perf_counter() - w0
+    phi, nfev = result
     row.steps = nfev
     measure(row, phi, times, ref, Ps)
     return row
