@@ -11,7 +11,7 @@ length; and (b) the candidate window's own scatter of block means about their li
 drift measures: the linear trend's total change over the window, and the first block
 against the rest (which catches a saturating approach). A window is steady when, for every
 series, (1) neither is significant (t tests, ``n_blocks - 1`` dof, Bonferroni) and (2) the
-drift is *shown* to be within ``tolerance`` (default 0.1 d_s): its upper confidence bound
+drift is *shown* to be within ``tolerance`` (default 10 % of the gap between the centres of mass, at least 0.1 d_s): its upper confidence bound
 ``|drift| + q se`` is at most ``tolerance`` (an equivalence test). (2) stops a slow monotone
 creep from passing merely because the noise is large. The run is steady from the first such
 t_k; if there is none, it is reported as not steady, naming the series, the criterion it
@@ -199,10 +199,14 @@ def _describe(name, tail, crit, alpha, tolerance):
 
 
 REL_TOLERANCE = 0.1
+#: Floor of the default tolerance [d_s]: at size ratio 1 the centres of mass do not separate,
+#: 10 % of their (chance) gap is ~0.01 d_s and no run could pass (docs/extremes.md).
+MIN_TOLERANCE = 0.1
 
 
 def steady_state(t, series, *, n_blocks=8, alpha=0.05, min_tail=0.25, noise_tail=0.5,
-                 tolerance=None, rel_tolerance=REL_TOLERANCE, n_candidates=40):
+                 tolerance=None, rel_tolerance=REL_TOLERANCE, min_tolerance=MIN_TOLERANCE,
+                 n_candidates=40):
     """Find the time after which the centres of mass demonstrably stop drifting.
 
     A candidate window [t_k, end] is steady when, for every series, (1) no drift is
@@ -235,8 +239,8 @@ def steady_state(t, series, *, n_blocks=8, alpha=0.05, min_tail=0.25, noise_tail
         The largest drift of a series over the window that counts as steady [units of the
         series: d_s for centres of mass], > 0; ``inf`` turns (2) off (statistics only, the
         behaviour before). Default: ``rel_tolerance`` times the gap between the centres of
-        mass (the largest minus the smallest series mean over the final ``noise_tail``);
-        with a single series and no ``tolerance``, (2) is off.
+        mass (the largest minus the smallest series mean over the final ``noise_tail``),
+        but at least ``min_tolerance``; with a single series and no ``tolerance``, (2) is off.
     rel_tolerance : float
         Default 0.1. Why the COM gap: by eq. (7) the gap between the large and small
         centres of mass grows about in proportion to P_s while P_s is small (h = 10 d_s:
@@ -246,6 +250,13 @@ def steady_state(t, series, *, n_blocks=8, alpha=0.05, min_tail=0.25, noise_tail
         (ratio 1.1, gap ~1.5 d_s in the quick box) is held to ~0.15 d_s; the paper-depth
         ratio-2 run (gap 9.2 d_s) to ~0.9 d_s, above its stationary wander (+-0.15 d_s over a
         few hundred time units).
+    min_tolerance : float
+        Floor of the default tolerance [units of the series; default 0.1 d_s], >= 0. It
+        matters only where the gap is below ``min_tolerance / rel_tolerance`` (1 d_s): near
+        size ratio 1, where the centres of mass do not separate and 10 % of their chance gap
+        (~0.01 d_s) is far below the noise, so no run could ever pass. A drift of 0.1 d_s is
+        a P_s bias of about 0.12 at h = 10 d_s (gap 0.82 d_s per unit P_s at small P_s,
+        above). An explicit ``tolerance`` is used as given.
     n_candidates : int
         Number of candidate start times.
 
@@ -290,6 +301,8 @@ def steady_state(t, series, *, n_blocks=8, alpha=0.05, min_tail=0.25, noise_tail
         raise ValueError(f"tolerance = {tolerance!r}: must be > 0 (inf: no tolerance test)")
     if not 0 < rel_tolerance:
         raise ValueError(f"rel_tolerance = {rel_tolerance!r}: must be > 0")
+    if not 0 <= min_tolerance < np.inf:
+        raise ValueError(f"min_tolerance = {min_tolerance!r}: must be finite and >= 0")
     span = t[-1] - t[0]
     k_final = int(np.searchsorted(t, t[-1] - max(min_tail, noise_tail) * span))
     if t.size - k_final < 2 * n_blocks:
@@ -299,10 +312,11 @@ def steady_state(t, series, *, n_blocks=8, alpha=0.05, min_tail=0.25, noise_tail
     if tolerance is None:
         if len(data) >= 2:
             means = [float(v[k_final:].mean()) for v in data.values()]
-            tolerance = rel_tolerance * (max(means) - min(means))
+            tolerance = max(rel_tolerance * (max(means) - min(means)), float(min_tolerance))
             if not tolerance > 0:
                 raise ValueError("tolerance: the centres of mass coincide (no gap to scale "
-                                 "rel_tolerance by); give an absolute tolerance")
+                                 "rel_tolerance by) and min_tolerance = 0; give an absolute "
+                                 "tolerance")
         else:
             tolerance = np.inf
     cands = t[0] + np.linspace(0.0, 1.0 - min_tail, n_candidates) * span

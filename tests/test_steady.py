@@ -119,7 +119,8 @@ def test_reason_names_the_series_that_failed_and_the_criterion():
 @pytest.mark.parametrize("kwargs, match", [
     ({"n_blocks": 2}, "n_blocks"), ({"alpha": 0.0}, "alpha"), ({"min_tail": 1.5}, "min_tail"),
     ({"tolerance": 0.0}, "tolerance"), ({"rel_tolerance": -1.0}, "rel_tolerance"),
-    ({"series": {"a": np.ones(100), "b": np.ones(100)}}, "coincide"),
+    ({"series": {"a": np.ones(100), "b": np.ones(100)}, "min_tolerance": 0.0}, "coincide"),
+    ({"min_tolerance": -0.1}, "min_tolerance"),
     ({"t": np.arange(5.0)}, "t"), ({"series": {"s": np.ones(99)}}, "series"),
 ])
 def test_bad_input(kwargs, match):
