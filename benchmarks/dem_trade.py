@@ -1,0 +1,600 @@
+"""The DEM's speed-accuracy trade (issue 7): P_s, steady time and cost against each knob.
+
+For size ratios 1.1, 1.5 and 2.0 every knob is turned one at a time away from a base, each
+setting is run through ``segcal sweep`` (:func:`compare.reproduce.sweep`; one SWEEP.toml per
+knob setting, written by this script into ``OUT/tomls/``), and the P_s of eq. (7) (zhat_f),
+its 95% interval, the steady time and the cost (wall and CPU seconds, particle-steps) are
+tabulated against the base's P_s at the same ratio.
+
+Two bases, the same code:
+
+- ``--base paper``: the literal ``paper`` preset (Table 1 caption: r_c 0.6, t_c 0.005,
+  mu 0.5, dt = t_c/50, 83.3 x 5 d_s, 5000 small, random start), run to t = 2000 with
+  outputs every 10. About 1.1e11 flowing particle-steps per run at ratio 2 (2e7 steps of
+  5625 particles): ~12 h of one core per run, ~10 days of one core for the whole study
+  (``plan`` prints the estimate). Not runnable on the 2-core development machine.
+- ``--base reduced``: what was run (docs/trade.md). The paper preset with exactly these
+  changes: box 10 x 5 d_s instead of 83.3 x 5 and 270 small particles instead of 5000
+  (27 per unit length instead of 60: about 10 d_s deep instead of 22); t_c = 0.02 instead
+  of 0.005 (so 4x fewer steps; t_c = 0.005 is itself one of the knob's settings, run at
+  ratio 2); the overlap-free ``mixed`` start (solid fraction 0.2) instead of ``random``;
+  t = 500 with outputs every 2.5. Kept: r_c 0.6, mu 0.5, k_t = 2/7 k_n, gamma_t = gamma_n,
+  dt = t_c/50, 25 degrees, the random rough base, phi0 0.5, width d_s/2, the steady test
+  and the fits. The knobs' settings are scaled to it (box 20 / 10 / 5 d_s at that depth for
+  the paper's 83.3 / 40 / 20; windows 50 / 100 / 200 for the paper's 250 / 500 / 1000).
+
+Knobs (``KNOBS``): ``dt`` (dt/t_c 1/25, 1/10; base 1/50), ``tc`` (t_c; the two of
+0.005, 0.02, 0.05 that are not the base's), ``box`` (length at the same depth),
+``start`` (segregated; the paper base also mixed), ``model`` (normal,
+tangential-dissipation; base friction), and two analysis-only knobs re-analysed from the
+base runs without new DEM: ``width`` (coarse-graining 0.25, 1.0; base 0.5) and ``window``
+(averaging over [t_s, t_s + L] from the base run's steady time t_s instead of [t_s, t_end]).
+Extra rows: ``quick`` (the ``quick`` preset as it stands, the three ratios) and candidate
+``quick`` settings (``CANDIDATES``).
+
+Usage::
+
+    python benchmarks/dem_trade.py plan   --base reduced [--rate 2.75e6]   # runs, particle-steps, minutes
+    python benchmarks/dem_trade.py write  --base reduced --out runs/trade  # the SWEEP.toml files only
+    python benchmarks/dem_trade.py run    --base reduced --out runs/trade [--only base dt ...]
+    python benchmarks/dem_trade.py report --base reduced --out runs/trade [--doc-dir docs]
+
+``run`` uses one LocalCluster worker with one Numba thread (``--workers 1 --threads 1``:
+one core), reuses finished runs (scene hash) and resumes unfinished ones; it appends the
+wall time, CPU time and the machine's load average during each sweep to ``OUT/ledger.jsonl``.
+``report`` writes ``OUT/trade.csv``, ``OUT/trade.md`` (the table) and the plots
+(``trade_error_vs_wall.png``, ``trade_model_com.png``) into ``--img-dir``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import glob
+import json
+import math
+import os
+import re
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
+sys.path.insert(0, ROOT)
+os.environ.setdefault("NUMBA_CACHE_DIR", os.path.join(ROOT, ".numba_cache"))
+
+RATIOS = (1.1, 1.5, 2.0)
+#: Flowing particle-steps per second of one core, for the plan's estimates (docs/reproduce.md).
+DEFAULT_RATE = 2.75e6
+
+
+# ----------------------------------------------------------------------------- the plan
+@dataclass(frozen=True)
+class Setting:
+    """One knob setting: a sweep over size ratio with fixed scene changes (or a re-analysis)."""
+
+    knob: str
+    label: str                      # the value as shown in the table
+    scene: dict = field(default_factory=dict)   # full field name -> value, over the base's
+    ratios: tuple = RATIOS
+    analysis: dict = field(default_factory=dict)  # analysis-only: width / window_length
+    preset: str | None = None       # a different base preset (the ``quick`` row)
+    dem: bool = True                # False: re-analysis of the base runs
+
+    @property
+    def name(self) -> str:
+        if self.knob == "base":
+            return "base"
+        return re.sub(r"[^A-Za-z0-9._+-]", "_", f"{self.knob}-{self.label}")
+
+
+@dataclass(frozen=True)
+class Base:
+    name: str
+    preset: str
+    scene: dict
+    note: str
+    settings: tuple
+
+
+def _base_paper():
+    scene = {"time.t_end": 2000.0, "time.output_interval": 10.0, "time.checkpoint_interval": 50.0}
+    s = (
+        Setting("base", "paper"),
+        Setting("dt", "t_c/25", {"time.dt_over_tc": 0.04}),
+        Setting("dt", "t_c/10", {"time.dt_over_tc": 0.1}),
+        Setting("tc", "0.02", {"contact.t_c": 0.02}),
+        Setting("tc", "0.05", {"contact.t_c": 0.05}),
+        Setting("box", "40", {"box.length": 40.0, "particles.n_small": 2400}),
+        Setting("box", "20", {"box.length": 20.0, "particles.n_small": 1200}),
+        Setting("start", "mixed", {"start.kind": "mixed", "start.solid_fraction": 0.2}),
+        Setting("start", "segregated", {"start.kind": "segregated", "start.solid_fraction": 0.2}),
+        Setting("model", "normal", {"contact.model": "normal"}),
+        Setting("model", "tangential-dissipation", {"contact.model": "tangential-dissipation"}),
+        Setting("width", "0.25", analysis={"width": 0.25}, dem=False),
+        Setting("width", "1.0", analysis={"width": 1.0}, dem=False),
+        Setting("window", "250", analysis={"window_length": 250.0}, dem=False),
+        Setting("window", "500", analysis={"window_length": 500.0}, dem=False),
+        Setting("window", "1000", analysis={"window_length": 1000.0}, dem=False),
+    )
+    return Base("paper", "paper", scene, "the literal paper preset (Table 1 caption), t = 2000", s)
+
+
+#: The reduced base's changes to the paper preset (see the module docstring).
+REDUCED_SCENE = {
+    "box.length": 10.0, "particles.n_small": 270, "contact.t_c": 0.02,
+    "start.kind": "mixed", "start.solid_fraction": 0.2,
+    "time.t_end": 500.0, "time.output_interval": 2.5, "time.checkpoint_interval": 50.0,
+}
+
+#: Candidate ``quick`` settings: the reduced base with several cheap knobs turned at once.
+CANDIDATES = {
+    "dt25-tc0.05-seg": {"time.dt_over_tc": 0.04, "contact.t_c": 0.05, "start.kind": "segregated"},
+}
+
+
+def _base_reduced():
+    s = (
+        Setting("base", "reduced"),
+        Setting("dt", "t_c/25", {"time.dt_over_tc": 0.04}),
+        Setting("dt", "t_c/10", {"time.dt_over_tc": 0.1}),
+        Setting("tc", "0.05", {"contact.t_c": 0.05}),
+        Setting("quick", "preset", {}, preset="quick"),
+        Setting("start", "segregated", {"start.kind": "segregated"}),
+        Setting("model", "normal", {"contact.model": "normal"}),
+        Setting("model", "tangential-dissipation", {"contact.model": "tangential-dissipation"}),
+        Setting("box", "5", {"box.length": 5.0, "particles.n_small": 135}),
+        Setting("tc", "0.005", {"contact.t_c": 0.005}, ratios=(2.0,)),
+        Setting("box", "20", {"box.length": 20.0, "particles.n_small": 540}, ratios=(2.0, 1.5, 1.1)),
+        *(Setting("candidate", k, v) for k, v in CANDIDATES.items()),
+        Setting("width", "0.25", analysis={"width": 0.25}, dem=False),
+        Setting("width", "1.0", analysis={"width": 1.0}, dem=False),
+        Setting("window", "50", analysis={"window_length": 50.0}, dem=False),
+        Setting("window", "100", analysis={"window_length": 100.0}, dem=False),
+        Setting("window", "200", analysis={"window_length": 200.0}, dem=False),
+    )
+    return Base("reduced", "paper", REDUCED_SCENE,
+                "the paper preset in a 10 x 5 d_s box, 270 small (~10 d_s deep), t_c 0.02, mixed start, t = 500", s)
+
+
+def _base_smoke():
+    """A seconds-long check of the machinery (not a measurement)."""
+    scene = {"box.length": 6.0, "particles.n_small": 60, "contact.t_c": 0.05, "start.kind": "mixed",
+             "start.solid_fraction": 0.2, "time.t_end": 4.0, "time.output_interval": 0.25,
+             "time.checkpoint_interval": 2.0}
+    s = (Setting("base", "smoke", ratios=(1.5, 2.0)),
+         Setting("dt", "t_c/25", {"time.dt_over_tc": 0.04}, ratios=(2.0,)),
+         Setting("model", "normal", {"contact.model": "normal"}, ratios=(1.5, 2.0)),
+         Setting("width", "1.0", analysis={"width": 1.0}, dem=False),
+         Setting("window", "2", analysis={"window_length": 2.0}, dem=False))
+    return Base("smoke", "paper", scene, "machinery check only", s)
+
+
+BASES = {"paper": _base_paper, "reduced": _base_reduced, "smoke": _base_smoke}
+
+
+def get_base(name) -> Base:
+    if name not in BASES:
+        raise SystemExit(f"--base {name!r}: must be one of {', '.join(BASES)}")
+    return BASES[name]()
+
+
+def sweep_table(base: Base, setting: Setting) -> dict:
+    """The SWEEP.toml table of one DEM setting (size ratio swept, the rest fixed)."""
+    if setting.preset is not None:
+        scene = dict(setting.scene)
+        preset = setting.preset
+    else:
+        scene = {**base.scene, **setting.scene}
+        preset = base.preset
+    nested = {}
+    for k, v in scene.items():
+        sec, key = k.split(".", 1)
+        nested.setdefault(sec, {})[key] = v
+    out = {"preset": preset, "mode": "grid", "out": setting.name,
+           "sweep": {"size_ratio": [float(r) for r in setting.ratios]}}
+    if nested:
+        out["scene"] = nested
+    return out
+
+
+def _toml(table: dict) -> str:
+    def val(v):
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, str):
+            return json.dumps(v)
+        if isinstance(v, (list, tuple)):
+            return "[" + ", ".join(val(x) for x in v) + "]"
+        return repr(float(v)) if isinstance(v, float) else repr(v)
+
+    lines = [f"{k} = {val(v)}" for k, v in table.items() if not isinstance(v, dict)]
+    for sec in ("sweep", "scene", "analysis"):
+        if sec not in table:
+            continue
+        lines += ["", f"[{sec}]"]
+        for k, v in table[sec].items():
+            if isinstance(v, dict):
+                lines += [f"{k}.{kk} = {val(vv)}" for kk, vv in v.items()]
+            else:
+                lines.append(f"{k} = {val(v)}")
+    return "\n".join(lines) + "\n"
+
+
+def write_tomls(base: Base, out: Path) -> dict:
+    """Write OUT/tomls/NAME.toml for every DEM setting; returns {name: path}."""
+    from compare.sweep_spec import load_spec
+
+    d = out / "tomls"
+    d.mkdir(parents=True, exist_ok=True)
+    paths = {}
+    for s in base.settings:
+        if not s.dem:
+            continue
+        p = d / f"{s.name}.toml"
+        p.write_text(f"# dem_trade.py --base {base.name}: knob {s.knob} = {s.label}\n" + _toml(sweep_table(base, s)))
+        load_spec(str(p))  # validated at once
+        paths[s.name] = p
+    return paths
+
+
+def plan(base: Base, rate: float):
+    from compare.sweep_spec import load_spec
+
+    import tempfile
+
+    rows, total = [], 0.0
+    with tempfile.TemporaryDirectory() as tmp:
+        paths = write_tomls(base, Path(tmp))
+        for s in base.settings:
+            if not s.dem:
+                continue
+            spec = load_spec(str(paths[s.name]))
+            for name, sc in spec.scenes().items():
+                steps = round(sc.time.t_end / sc.dt)
+                ps = steps * sc.n_flowing
+                total += ps
+                rows.append((s.name, sc.particles.size_ratio, sc.n_flowing, steps, ps, ps / rate / 60))
+    print(f"base {base.name}: {base.note}")
+    print(f"{'setting':34s} ratio  flowing      steps  particle-steps  min(1 core @ {rate:.3g}/s)")
+    for r in rows:
+        print(f"{r[0]:34s} {r[1]:5.2f} {r[2]:8d} {r[3]:10d} {r[4]:15.3g} {r[5]:10.1f}")
+    print(f"total: {len(rows)} runs, {total:.3g} particle-steps, {total / rate / 60:.0f} min "
+          f"({total / rate / 3600:.1f} h) of one core at {rate:.3g} particle-steps/s")
+
+
+# ----------------------------------------------------------------------------- running
+def _timed_task(scene, run_dir, threads, *, width=0.5, dz=0.1):
+    """compare.reproduce.run_task, plus the worker's CPU seconds."""
+    from compare.reproduce import run_task
+
+    c0 = time.process_time()
+    value = run_task(scene, run_dir, threads, width=width, dz=dz)
+    value = dict(value)
+    value["cpu_s"] = time.process_time() - c0
+    return value
+
+
+class _LoadSampler:
+    """Mean 1-minute load average of the machine while a sweep runs (every 15 s)."""
+
+    def __init__(self, every=15.0):
+        self.every, self.samples = every, []
+        self._stop = threading.Event()
+
+    def _read(self):
+        try:
+            with open("/proc/loadavg") as f:
+                self.samples.append(float(f.read().split()[0]))
+        except OSError:
+            pass
+
+    def _loop(self):
+        while not self._stop.wait(self.every):
+            self._read()
+
+    def __enter__(self):
+        self._read()
+        self._t = threading.Thread(target=self._loop, daemon=True)
+        self._t.start()
+        return self
+
+    def __exit__(self, *exc):
+        self._stop.set()
+        self._read()
+        return False
+
+
+def run(base: Base, out: Path, only=None, workers=1, threads=1):
+    from compare.reproduce import sweep
+    from compare.sweep_spec import load_spec
+
+    paths = write_tomls(base, out)
+    for s in base.settings:
+        if not s.dem or (only and s.name not in only and s.knob not in only):
+            continue
+        spec = load_spec(str(paths[s.name]))
+        task = functools.partial(_timed_task, width=spec.preset.width, dz=spec.preset.dz)
+        t0 = time.time()
+        print(f"dem_trade: {s.name} ({len(spec.points)} runs) from {time.strftime('%H:%M:%S')}", flush=True)
+        with _LoadSampler() as load:
+            rep = sweep(spec, out / s.name, workers=workers, threads_per_run=threads, task=task,
+                        progress=False, fit_unsteady=True)
+        rec = {"setting": s.name, "start": time.strftime("%Y-%m-%dT%H:%M:%S", time.localtime(t0)),
+               "wall_s": time.time() - t0, "load_mean": sum(load.samples) / max(1, len(load.samples)),
+               "load_max": max(load.samples, default=math.nan),
+               "runs": [{"name": r.name, "ok": r.ok, "reused": r.reused, "elapsed": r.elapsed,
+                         "error": r.error} for r in rep.runs]}
+        with open(out / "ledger.jsonl", "a") as f:
+            f.write(json.dumps(rec) + "\n")
+
+
+# ----------------------------------------------------------------------------- report
+def _dem_seconds(run_dir):
+    """Seconds of DEM stepping from the run's log.txt ('N steps in X s' lines)."""
+    total = 0.0
+    try:
+        for line in open(os.path.join(run_dir, "log.txt")):
+            if " steps in " in line and line.rstrip().endswith(" s"):
+                total += float(line.rsplit(" steps in ", 1)[1].split()[0])
+    except OSError:
+        return math.nan
+    return total
+
+
+def _run_facts(run_dir):
+    """Wall (task) seconds, CPU seconds, steps, flowing particles of a finished run."""
+    import dem
+
+    facts = {"elapsed_s": math.nan, "cpu_s": math.nan, "steps": math.nan, "n_flowing": math.nan,
+             "dem_s": _dem_seconds(run_dir)}
+    try:
+        rec = json.load(open(os.path.join(run_dir, "sweep.json")))
+        facts["elapsed_s"] = rec.get("elapsed", math.nan)
+        v = rec.get("value") or {}
+        facts["cpu_s"] = v.get("cpu_s", math.nan)
+        facts["steps"] = v.get("steps", math.nan)
+    except (OSError, ValueError):
+        pass
+    try:
+        facts["n_flowing"] = dem.Scene.from_toml(os.path.join(run_dir, "scene.toml")).n_flowing
+    except Exception:  # noqa: BLE001
+        pass
+    return facts
+
+
+def _rows_of(out: Path, s: Setting):
+    import pandas as pd
+
+    csv = out / s.name / "results.csv"
+    if not csv.exists():
+        return []
+    frame = pd.read_csv(csv)
+    rows = []
+    for rec in frame.to_dict("records"):
+        run_dirs = glob.glob(str(out / s.name / "runs" / f"{rec['run']}-*"))
+        facts = _run_facts(run_dirs[0]) if run_dirs else {}
+        rows.append({"knob": s.knob, "setting": s.label, **rec, **facts,
+                     "run_dir": run_dirs[0] if run_dirs else ""})
+    return rows
+
+
+def _reanalyse(base: Base, out: Path, s: Setting, base_rows):
+    """An analysis-only setting on the base runs (no new DEM): width or window length."""
+    import dem
+    from compare.presets import get_preset
+    from compare.reproduce import analyse_profiles
+
+    preset = get_preset(base.preset)
+    rows = []
+    for br in base_rows:
+        if not br.get("run_dir"):
+            continue
+        width = s.analysis.get("width", preset.width)
+        ds = dem.profiles(br["run_dir"], width=width, dz=preset.dz, save=False)
+        p = preset
+        extra = 1.0
+        if "window_length" in s.analysis:
+            t0 = br["window_start"]
+            t1 = min(float(ds.t.values[-1]), t0 + s.analysis["window_length"])
+            p = preset.replace(window=(t0, t1))
+            extra = t1 / float(ds.t.values[-1])  # a run could stop at t1
+        a = analyse_profiles(ds, p, size_ratio=br["size_ratio"], name=br["run"], fit_unsteady=True)
+        row = {"knob": s.knob, "setting": s.label, **a.row}
+        for k in ("elapsed_s", "cpu_s", "steps", "dem_s", "n_flowing", "run_dir"):
+            row[k] = br.get(k)
+        if "window_length" in s.analysis:  # the run needed only to reach t1: cost scaled (estimate)
+            for k in ("elapsed_s", "cpu_s", "steps", "dem_s"):
+                row[k] = row[k] * extra if row[k] is not None else math.nan
+            row["note"] = f"window [{p.window[0]:g}, {p.window[1]:g}]; cost scaled to a run ending at {p.window[1]:g}. " + row["note"]
+        if "width" in s.analysis:  # the base's steady window, the other width
+            pass
+        rows.append(row)
+    return rows
+
+
+def settings_name(row):
+    return "base" if row["knob"] == "base" else re.sub(r"[^A-Za-z0-9._+-]", "_", f"{row['knob']}-{row['setting']}")
+
+
+def _ledger_load(out: Path) -> dict:
+    """Setting -> mean load average during its last sweep that ran something (ledger.jsonl)."""
+    load = {}
+    try:
+        for line in open(out / "ledger.jsonl"):
+            rec = json.loads(line)
+            if any(not r["reused"] for r in rec["runs"]):
+                load[rec["setting"]] = rec["load_mean"]
+    except OSError:
+        pass
+    return load
+
+
+def _compaction(run_dir, t_min=100.0):
+    """(max - min) / median of the centre of mass of all flowing particles after t_min."""
+    import dem
+    import numpy as np
+
+    try:
+        ds = dem.profiles(run_dir)
+    except Exception:  # noqa: BLE001
+        return math.nan, None
+    c = ds["com_all"].sel(t=slice(t_min, None)).values
+    if c.size < 2:
+        return math.nan, ds
+    return float((np.nanmax(c) - np.nanmin(c)) / np.nanmedian(c)), ds
+
+
+def report(base: Base, out: Path, img_dir: Path):
+    import numpy as np
+    import pandas as pd
+
+    settings = {s.name: s for s in base.settings}
+    rows = []
+    base_rows = _rows_of(out, settings["base"])
+    rows += base_rows
+    for s in base.settings:
+        if s.knob == "base":
+            continue
+        rows += _rows_of(out, s) if s.dem else (_reanalyse(base, out, s, base_rows) if base_rows else [])
+    if not rows:
+        raise SystemExit(f"report: no results under {out}")
+    ref = {round(r["size_ratio"], 6): r for r in base_rows}
+    for r in rows:
+        b = ref.get(round(r["size_ratio"], 6))
+        pref = b["peclet"] if b else math.nan
+        r["ref_peclet"] = pref
+        r["error"] = (r["peclet"] - pref) / pref if pref and np.isfinite(pref) else math.nan
+        r["particle_steps"] = (r.get("steps") or math.nan) * (r.get("n_flowing") or math.nan)
+        r["minutes"] = (r.get("elapsed_s") or math.nan) / 60.0
+        ts, te = r.get("steady_time", math.nan), r.get("t_end", math.nan)
+        r["minutes_to_steady"] = r["minutes"] * ts / te if np.isfinite(ts) and te else math.nan
+    load = _ledger_load(out)
+    for r in rows:
+        src = "base" if r["knob"] in ("width", "window") else settings_name(r)
+        r["load_mean"] = load.get(src, math.nan)
+    frame = pd.DataFrame(rows)
+    cols = ["knob", "setting", "size_ratio", "peclet", "peclet_ci_low", "peclet_ci_high", "ref_peclet",
+            "error", "steady", "steady_time", "t_end", "velocity", "status", "particle_steps", "steps",
+            "n_flowing", "elapsed_s", "dem_s", "cpu_s", "minutes", "minutes_to_steady", "peclet_dense",
+            "phi0", "surface", "load_mean", "note", "run_dir"]
+    frame = frame[[c for c in cols if c in frame.columns]]
+    frame.to_csv(out / "trade.csv", index=False, float_format="%.6g")
+
+    # compaction of each contact model (the paper: 'normal' shows occasional 15 % compactions)
+    comp = {}
+    for r in rows:
+        if r["knob"] in ("base", "model") and r.get("run_dir"):
+            comp[(r["knob"] if r["knob"] == "model" else "base", r["setting"], r["size_ratio"])] = _compaction(r["run_dir"])
+
+    md = ["| knob | setting | d_l/d_s | P_s [95%] | error vs base | steady from | status | particle-steps | wall min (CPU min) | load |",
+          "|---|---|---|---|---|---|---|---|---|---|"]
+
+    def fmt(x, f="{:.3g}"):
+        return "-" if x is None or (isinstance(x, float) and not np.isfinite(x)) else f.format(x)
+
+    for r in rows:
+        ps = f"{fmt(r['peclet'])} [{fmt(r['peclet_ci_low'])}, {fmt(r['peclet_ci_high'])}]"
+        err = "ref" if r["knob"] == "base" else fmt(100 * r["error"], "{:+.0f} %")
+        st = fmt(r.get("steady_time"), "{:.0f}") if r.get("steady") else "not by " + fmt(r.get("t_end"), "{:.0f}")
+        cpu = r.get("cpu_s")
+        mins = f"{fmt(r['minutes'], '{:.1f}')} ({fmt((cpu or math.nan) / 60, '{:.1f}')})"
+        md.append(f"| {r['knob']} | {r['setting']} | {r['size_ratio']:g} | {ps} | {err} | {st} | {r['status']} | "
+                  f"{fmt(r['particle_steps'], '{:.2g}')} | {mins} | {fmt(r['load_mean'], '{:.1f}')} |")
+    md += ["", "Compaction, (max - min) / median of the centre of mass of all flowing particles after t = 100:", ""]
+    md += [f"- {k[1]} at {k[2]:g}: {fmt(v[0] * 100, '{:.1f}')} %" for k, v in comp.items()]
+    (out / "trade.md").write_text("\n".join(md) + "\n")
+    print("\n".join(md))
+
+    _plots(rows, comp, img_dir, base)
+
+
+def _plots(rows, comp, img_dir: Path, base: Base):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    img_dir.mkdir(parents=True, exist_ok=True)
+    colors = {1.1: "tab:blue", 1.5: "tab:orange", 2.0: "tab:green"}
+    markers = {"base": "*", "dt": "o", "tc": "s", "box": "D", "start": "^", "model": "v",
+               "width": "x", "window": "+", "quick": "P", "candidate": "X"}
+    fig, ax = plt.subplots(figsize=(7.5, 4.6), dpi=100)
+    for r in rows:
+        x, y = r["minutes"], 100 * abs(r["error"]) if r["knob"] != "base" else 0.5
+        if not (np.isfinite(x) and np.isfinite(y)):
+            continue
+        hollow = not r.get("steady")
+        c = colors.get(round(r["size_ratio"], 1), "k")
+        m = markers.get(r["knob"], "o")
+        if m in ("x", "+"):
+            ax.scatter([x], [max(y, 0.5)], marker=m, s=45, color=c)
+        else:
+            ax.scatter([x], [max(y, 0.5)], marker=m, s=45, facecolors="none" if hollow else c, edgecolors=c)
+        if r["knob"] not in ("base", "width", "window"):
+            ax.annotate(f"{r['knob']} {r['setting']}", (x, max(y, 0.5)), fontsize=6, xytext=(3, 2),
+                        textcoords="offset points")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.axhline(10, color="grey", lw=0.8, ls="--")
+    ax.set_xlabel("wall time of the run [min, one core, shared 2-core machine]")
+    ax.set_ylabel("|P_s - P_s(base)| / P_s(base) [%]  (base: 0.5)")
+    ax.set_title(f"DEM speed-accuracy trade, base '{base.name}' (hollow: not steady)", fontsize=9)
+    for k, m in markers.items():
+        ax.scatter([], [], marker=m, color="k", label=k)
+    for r_, c in colors.items():
+        ax.scatter([], [], marker="o", color=c, label=f"d_l/d_s = {r_:g}")
+    ax.legend(fontsize=6, ncol=2, loc="lower right")
+    fig.tight_layout()
+    fig.savefig(img_dir / "trade_error_vs_wall.png")
+    plt.close(fig)
+
+    if comp:
+        ratios = sorted({k[2] for k in comp})
+        fig, axes = plt.subplots(1, len(ratios), figsize=(3.2 * len(ratios), 3.0), dpi=100, squeeze=False)
+        for ax, ratio in zip(axes[0], ratios):
+            for (kind, setting, rr), (c, ds) in comp.items():
+                if rr != ratio or ds is None:
+                    continue
+                lab = "friction (base)" if kind == "base" else setting
+                ax.plot(ds.t.values, ds["com_all"].values, lw=0.8, label=f"{lab}: {100 * c:.0f} %")
+            ax.set_title(f"d_l/d_s = {ratio:g}", fontsize=8)
+            ax.set_xlabel("t [sqrt(d_s/g)]", fontsize=8)
+            ax.set_ylabel("centre of mass, all [d_s]", fontsize=8)
+            ax.legend(fontsize=6)
+            ax.tick_params(labelsize=7)
+        fig.tight_layout()
+        fig.savefig(img_dir / "trade_model_com.png")
+        plt.close(fig)
+
+
+# ----------------------------------------------------------------------------- command line
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("action", choices=("plan", "write", "run", "report"))
+    ap.add_argument("--base", default="reduced", help="paper | reduced (default reduced)")
+    ap.add_argument("--out", default=os.path.join(ROOT, "runs", "trade"))
+    ap.add_argument("--only", nargs="*", help="knobs (dt, tc, ...) or setting names (dt-t_c_25, ...) to run; default all")
+    ap.add_argument("--workers", type=int, default=1)
+    ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--rate", type=float, default=DEFAULT_RATE, help="particle-steps/s for plan")
+    ap.add_argument("--img-dir", default=os.path.join(ROOT, "docs", "img"))
+    args = ap.parse_args(argv)
+    base = get_base(args.base)
+    out = Path(args.out) / args.base
+    if args.action == "plan":
+        plan(base, args.rate)
+    elif args.action == "write":
+        for name, p in write_tomls(base, out).items():
+            print(p)
+    elif args.action == "run":
+        run(base, out, only=set(args.only or ()), workers=args.workers, threads=args.threads)
+    else:
+        report(base, out, Path(args.img_dir))
+
+
+if __name__ == "__main__":
+    main()
