@@ -13,7 +13,14 @@ already acting. :func:`prepare_mixed` makes the start the transient fit needs
    that of the whole layer, w_i <- w_i - (W_species - W_layer). That removes exactly the
    segregation flux phi (w_s - w) of eq. (6) layer by layer and conserves the momentum of
    every layer; the down-slope and cross-slope motion, the fluctuations, the packing, the
-   sizes and the contact law are untouched, so the bulk flow is the mixture's own;
+   sizes and the contact law are untouched, so the bulk flow is the mixture's own.
+   The relative drift rebuilds within a collision, so the velocity correction alone leaves
+   the displacement made between two corrections (measured: the centre-of-mass gap crept
+   at about 1/15 of the free rate). With ``correct_positions`` (default) the same is done
+   to the displacements since the last correction: in each layer (by the height at the last
+   correction) the mass-weighted mean vertical displacement of each species is set to the
+   layer's, z_i <- z_i - (dZ_species - dZ_layer); shifts of order 1e-4 d_s, which conserve
+   each layer's centre of mass (docs/transient.md: measured before and after);
 3. continue until the bulk flow is steady: the mean down-slope velocity of the flowing
    particles changes between two consecutive windows of ``window`` by less than
    ``steady_tol`` of itself, twice in a row (or ``max_time`` is reached; then
@@ -36,7 +43,8 @@ import numpy as np
 from .scene import Scene
 from .snapshots import SPECIES_LARGE, SPECIES_SMALL
 
-__all__ = ["PreparedStart", "prepare_mixed", "suppress_segregation", "overlaps"]
+__all__ = ["PreparedStart", "prepare_mixed", "suppress_segregation", "suppress_displacement",
+           "overlaps", "overlap_values"]
 
 
 @dataclass
@@ -52,8 +60,10 @@ class PreparedStart:
     steady : bool
         Whether the bulk-flow test passed before ``max_time``.
     history : dict of ndarray
-        ``t`` and the windowed mean down-slope velocity ``u`` [sqrt(g d_s)], and the
-        centres of mass of small and large particles ``com_small``, ``com_large`` [d_s].
+        ``t`` and the windowed mean down-slope velocity ``u`` [sqrt(g d_s)], the centres of
+        mass of small and large particles ``com_small``, ``com_large`` [d_s] and the largest
+        position shift of the window's corrections ``max_shift`` [d_s] (0 without
+        ``correct_positions``).
     corrections : int
         Number of velocity corrections applied.
     """
@@ -96,12 +106,19 @@ def suppress_segregation(z, w, mass, small, layer):
     return out
 
 
-def overlaps(snapshot, wall_z=None):
-    """Largest overlap of any pair (and with the wall) in a snapshot [d_s].
+def suppress_displacement(z, z_prev, mass, small, layer):
+    """Heights with no net vertical displacement of either species relative to its layer.
 
-    Pairs found with a periodic k-d tree in x and y (flowing-flowing and flowing-base).
-    Returns ``(max_overlap, n_pairs_over_1_percent)``.
+    The displacements ``z - z_prev`` since the last correction, treated as
+    :func:`suppress_segregation` treats velocities, the layers taken at ``z_prev``:
+    z_i <- z_i - (dZ_species(layer) - dZ(layer)). Each layer's centre of mass is unchanged.
     """
+    return z_prev + suppress_segregation(z_prev, z - z_prev, mass, small, layer)
+
+
+def overlap_values(snapshot, wall_z=None):
+    """Overlaps [d_s] of every pair within reach (flowing-flowing, flowing-base; <= 0: apart)
+    and, when ``wall_z`` is finite, of every flowing particle with the wall (concatenated)."""
     from scipy.spatial import cKDTree
 
     pos = np.array(snapshot.positions, dtype=float)
@@ -120,17 +137,24 @@ def overlaps(snapshot, wall_z=None):
     d[:, 0] -= L * np.round(d[:, 0] / L)
     d[:, 1] -= W * np.round(d[:, 1] / W)
     ov = r[pairs[:, 0]] + r[pairs[:, 1]] - np.linalg.norm(d, axis=1)
-    worst = float(ov.max()) if ov.size else 0.0
-    over = int(np.sum(ov > 0.01))
     if wall_z is not None and math.isfinite(wall_z):
-        wov = r[flow] - (pos[flow, 2] - wall_z)
-        worst = max(worst, float(wov.max()))
-        over += int(np.sum(wov > 0.01))
-    return worst, over
+        ov = np.concatenate([ov, r[flow] - (pos[flow, 2] - wall_z)])
+    return ov
+
+
+def overlaps(snapshot, wall_z=None):
+    """Largest overlap of any pair (and with the wall) in a snapshot [d_s].
+
+    Pairs found with a periodic k-d tree in x and y (flowing-flowing and flowing-base).
+    Returns ``(max_overlap, n_pairs_over_1_percent)``.
+    """
+    ov = overlap_values(snapshot, wall_z)
+    return (float(ov.max()) if ov.size else 0.0), int(np.sum(ov > 0.01))
 
 
 def prepare_mixed(scene, *, max_time=300.0, window=10.0, steady_tol=0.02, every=10, layer=1.0,
-                  min_time=None, threads=None, progress=False, simulation=None):
+                  correct_positions=True, min_time=None, threads=None, progress=False,
+                  simulation=None):
     """Run ``scene`` from its well-mixed packing to a steady bulk flow with segregation off.
 
     Parameters
@@ -149,6 +173,9 @@ def prepare_mixed(scene, *, max_time=300.0, window=10.0, steady_tol=0.02, every=
         relative vertical velocity never builds up).
     layer : float
         Layer height of the correction [d_s], > 0 (one small diameter).
+    correct_positions : bool
+        Also remove each species' mean vertical displacement relative to its layer since
+        the last correction (default; False: velocities only, the first version).
     min_time : float, optional
         Shortest preparation (default ``3 * window``).
     threads : int, optional
@@ -188,16 +215,23 @@ def prepare_mixed(scene, *, max_time=300.0, window=10.0, steady_tol=0.02, every=
     small = np.asarray(sim.species[:nf]) == SPECIES_SMALL
     large = np.asarray(sim.species[:nf]) == SPECIES_LARGE
     steps_per_window = max(every, int(round(window / sim.dt / every)) * every)
-    hist = {"t": [], "u": [], "com_small": [], "com_large": []}
+    hist = {"t": [], "u": [], "com_small": [], "com_large": [], "max_shift": []}
+    z_prev = np.array(sim.positions[:nf, 2], dtype=float)
     corrections, calm = 0, 0
     steady = False
     while True:
-        u_sum, n_u = 0.0, 0
+        u_sum, n_u, max_shift = 0.0, 0, 0.0
         for _ in range(steps_per_window // every):
             sim.step(every)
             v = sim.velocities
-            z = sim.positions[:nf, 2]
+            pos = sim.positions
+            z = pos[:nf, 2]
             v[:nf, 2] = suppress_segregation(z, v[:nf, 2], mass, small, layer)
+            if correct_positions:
+                znew = suppress_displacement(z, z_prev, mass, small, layer)
+                max_shift = max(max_shift, float(np.max(np.abs(znew - z))))
+                pos[:nf, 2] = znew
+            z_prev = np.array(pos[:nf, 2], dtype=float)
             corrections += 1
             u_sum += float(np.average(v[:nf, 0], weights=mass))
             n_u += 1
@@ -206,6 +240,7 @@ def prepare_mixed(scene, *, max_time=300.0, window=10.0, steady_tol=0.02, every=
         hist["u"].append(u_sum / n_u)
         hist["com_small"].append(float(np.average(z[small], weights=mass[small])))
         hist["com_large"].append(float(np.average(z[large], weights=mass[large])) if large.any() else math.nan)
+        hist["max_shift"].append(max_shift)
         if progress:
             print(f"prepare: t = {sim.time:8.2f}  u = {hist['u'][-1]:8.4f}  com gap = "
                   f"{hist['com_large'][-1] - hist['com_small'][-1]:+.3f}", flush=True)
