@@ -65,6 +65,9 @@ class Preset:
         Fig. 5: the ratio whose volume fractions are drawn (the paper: 1.6).
     render_size : (int, int)
         Fig. 2: pixel size of one panel.
+    t_end_by_ratio : dict
+        ``{size_ratio: t_end}``: run lengths [sqrt(d_s/g)] that differ from ``base``'s
+        ``time.t_end`` (the small ratios segregate slowly and need longer runs).
     """
 
     name: str
@@ -84,6 +87,7 @@ class Preset:
     profile_ratios: tuple | None = None
     fractions_ratio: float = 1.6
     render_size: tuple = (900, 540)
+    t_end_by_ratio: dict = field(default_factory=dict)
 
     def __post_init__(self):
         import dem
@@ -98,6 +102,17 @@ class Preset:
         for r in ratios:
             self.base.replace(particles={"size_ratio": r})  # validates (ValueError names the key)
         object.__setattr__(self, "ratios", ratios)
+        lengths = {}
+        for r, t_end in dict(self.t_end_by_ratio).items():
+            r = float(r)
+            if not any(abs(r - q) < 1e-9 for q in ratios):
+                raise ValueError(f"preset.t_end_by_ratio: size ratio {r:g} is not one of preset.ratios {ratios}")
+            try:
+                self.base.replace(particles={"size_ratio": r}, time={"t_end": t_end})
+            except ValueError as err:
+                raise ValueError(f"preset.t_end_by_ratio[{r:g}]: {err}") from None
+            lengths[round(r, 9)] = float(t_end)
+        object.__setattr__(self, "t_end_by_ratio", lengths)
         if isinstance(self.n_blocks, bool) or not isinstance(self.n_blocks, int) or self.n_blocks < 1:
             raise ValueError(f"preset.n_blocks = {self.n_blocks!r}: must be an integer >= 1")
         if not (0 < self.width and 0 < self.dz):
@@ -108,8 +123,12 @@ class Preset:
                 raise ValueError(f"preset.window = {self.window!r}: must be (t_start, t_end), t_start < t_end")
 
     def scene(self, size_ratio: float):
-        """The scene of one run: ``base`` with ``particles.size_ratio = size_ratio``."""
-        return self.base.replace(particles={"size_ratio": float(size_ratio)})
+        """The scene of one run: ``base`` with ``particles.size_ratio = size_ratio`` (and its
+        ``t_end_by_ratio`` run length, if any)."""
+        r = float(size_ratio)
+        t_end = self.t_end_by_ratio.get(round(r, 9))
+        scene = self.base.replace(particles={"size_ratio": r})
+        return scene if t_end is None else scene.replace(time={"t_end": t_end})
 
     def scenes(self) -> dict:
         """``{"ratio1.1": scene, ...}``: the runs of this preset, named for :func:`run_sweep`."""
@@ -119,12 +138,16 @@ class Preset:
         """A copy with some attributes changed (``base`` may be a dict of Scene parts)."""
         if isinstance(changes.get("base"), dict):
             changes["base"] = self.base.replace(**changes["base"])
+        if "ratios" in changes and "t_end_by_ratio" not in changes:   # keep the lengths of the ratios kept
+            kept = [round(float(r), 9) for r in changes["ratios"]]
+            changes["t_end_by_ratio"] = {r: t for r, t in self.t_end_by_ratio.items() if r in kept}
         return dataclasses.replace(self, **changes)
 
     def to_dict(self) -> dict:
         """JSON-ready description (the base scene as a dict)."""
         out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
         out["base"] = self.base.to_dict()
+        out["t_end_by_ratio"] = {f"{r:g}": t for r, t in self.t_end_by_ratio.items()}
         return out
 
 

@@ -41,8 +41,9 @@ __all__ = ["reproduce", "sweep", "run_task", "analyse_profiles", "analyse_run", 
 RESULT_COLUMNS = ("size_ratio", "peclet", "peclet_ci_low", "peclet_ci_high", "peclet_dense",
                   "phi0", "base", "surface", "dense_surface", "steady_time")
 #: Further columns, after those: the dense-layer interval and phi0, the flags, the run's facts.
-EXTRA_COLUMNS = ("peclet_dense_ci_low", "peclet_dense_ci_high", "phi0_dense", "window_start",
-                 "window_end", "t_end", "velocity", "steady", "fitted", "status", "note", "run")
+EXTRA_COLUMNS = ("peclet_dense_ci_low", "peclet_dense_ci_high", "phi0_dense", "peclet_stderr",
+                 "peclet_dense_stderr", "window_start", "window_end", "t_end", "velocity", "steady",
+                 "fitted", "status", "note", "run")
 #: Below this mean down-slope speed over the window [sqrt(g d_s)] a run counts as arrested:
 #: a pile at rest has still centres of mass, which is not the steady flow eq. (7) describes.
 ARRESTED_SPEED = 0.05
@@ -158,11 +159,12 @@ def analyse_profiles(profiles, preset, *, size_ratio=None, name="", fit_unsteady
     if steady or fit_unsteady:
         res = fit_profiles(profiles, window=window, n_blocks=preset.n_blocks, kappa=preset.kappa)
         out.fit, out.average, out.bounds = res, res["average"], res["bounds"]
-        for key, cols in (("f", ("peclet", "peclet_ci_low", "peclet_ci_high", "phi0")),
-                          ("d", ("peclet_dense", "peclet_dense_ci_low", "peclet_dense_ci_high", "phi0_dense"))):
+        for key, cols in (("f", ("peclet", "peclet_ci_low", "peclet_ci_high", "phi0", "peclet_stderr")),
+                          ("d", ("peclet_dense", "peclet_dense_ci_low", "peclet_dense_ci_high", "phi0_dense",
+                                 "peclet_dense_stderr"))):
             fit = res[key]
             if fit is not None:
-                row.update(zip(cols, (fit.peclet, fit.ci95[0], fit.ci95[1], fit.phi0)))
+                row.update(zip(cols, (fit.peclet, fit.ci95[0], fit.ci95[1], fit.phi0, fit.stderr)))
         row["fitted"] = res["f"] is not None
         row["status"] = "ok" if steady else ("arrested, fitted" if arrested else "not steady, fitted")
     else:
@@ -221,16 +223,24 @@ def fit_saturation_rows(rows, column="peclet"):
         return out
     x = np.array([r["size_ratio"] for r in use])
     y = np.array([r[column] for r in use])
+    # weights from each P_s's standard error, not from its interval: the interval uses a
+    # Student t of few blocks (wider than 2 x 1.96 se) and is clipped at 0
+    se = np.array([r.get(f"{column}_stderr", math.nan) for r in use], dtype=float)
     lo = np.array([r[f"{column}_ci_low"] for r in use])
     hi = np.array([r[f"{column}_ci_high"] for r in use])
-    ci = np.column_stack([lo, hi]) if np.all(np.isfinite(lo) & np.isfinite(hi) & (hi > lo)) else None
+    weights = {}
+    if np.all(np.isfinite(se) & (se > 0)):
+        weights = {"stderr": se}
+    elif np.all(np.isfinite(lo) & np.isfinite(hi) & (hi > lo)):
+        weights = {"ci95": np.column_stack([lo, hi])}
     try:
-        sat = fit_saturation(x, y, ci95=ci)
+        sat = fit_saturation(x, y, **weights)
     except (ValueError, RuntimeError) as err:
         out["note"] = f"not fitted: {type(err).__name__}: {err}"
         return out
     out.update(P_max=sat.p_max, P_max_ci95=list(sat.ci95_p_max), k=sat.k, k_ci95=list(sat.ci95_k),
-               reduced_chi2=sat.reduced_chi2, weighted=ci is not None, k_identified=sat.k_identified)
+               reduced_chi2=sat.reduced_chi2, weighted=bool(weights),
+               weights_from=next(iter(weights), None), k_identified=sat.k_identified)
     if not sat.k_identified:
         out["note"] = (f"k not identified: the data bound k only to [{sat.ci95_k[0]:.3g}, "
                        f"{sat.ci95_k[1]:.3g}] (the plateau or the initial slope alone was sampled)")

@@ -120,6 +120,26 @@ def test_saturation_fit_recovers_eq13():
     assert "need 3" in R.fit_saturation_rows(rows[:2])["note"]
 
 
+def test_saturation_weights_come_from_the_standard_errors():
+    # one point far off with a tiny standard error but a wide (few-block t) interval: the
+    # standard errors must decide the weights, so the fit bends to that point
+    r = np.array([1.2, 1.4, 1.6, 1.8, 2.0])
+    rows = []
+    for x in r:
+        row = R._empty_row(x)
+        p = float(saturation(x)) + (1.0 if x == 1.6 else 0.0)
+        se = 0.01 if x == 1.6 else 0.3
+        row.update(steady=True, peclet=p, peclet_ci_low=p - 2.0, peclet_ci_high=p + 2.0, peclet_stderr=se)
+        rows.append(row)
+    sat = R.fit_saturation_rows(rows)
+    assert sat["weights_from"] == "stderr"
+    fitted_16 = sat["P_max"] * (1 - math.exp(-sat["k"] * 0.6))   # eq. (13) at d_l / d_s = 1.6
+    assert abs(fitted_16 - rows[2]["peclet"]) < 0.1
+    for row in rows:
+        row["peclet_stderr"] = math.nan   # without them: the intervals
+    assert R.fit_saturation_rows(rows)["weights_from"] == "ci95"
+
+
 def test_every_figure_from_synthetic_analyses(tmp_path, analyses, preset, monkeypatch):
     drawn = {}
     for mod in (fig3_com, fig4_profiles, fig6_peclet):
@@ -189,6 +209,19 @@ def test_presets():
     with pytest.raises(ValueError, match="particles.size_ratio"):
         Preset("bad", q.base, ratios=(5.0,))
     assert json.dumps(R._jsonable(q.to_dict()))
+
+
+def test_per_ratio_run_length():
+    p = get_preset("quick").replace(t_end_by_ratio={1.1: 800.0, 1.2: 600.0})
+    assert p.scene(1.1).time.t_end == 800.0 and p.scene(1.2).time.t_end == 600.0
+    assert p.scene(2.0).time.t_end == p.base.time.t_end
+    assert p.scenes()["ratio1.1"].time.t_end == 800.0
+    assert p.to_dict()["t_end_by_ratio"] == {"1.1": 800.0, "1.2": 600.0}
+    assert p.replace(ratios=(1.1, 2.0)).t_end_by_ratio == {1.1: 800.0}   # lengths of dropped ratios go
+    with pytest.raises(ValueError, match=r"t_end_by_ratio: size ratio 3\.3 is not one of"):
+        p.replace(t_end_by_ratio={3.3: 800.0})
+    with pytest.raises(ValueError, match=r"t_end_by_ratio\[1\.1\]: time\.t_end = -5"):
+        p.replace(t_end_by_ratio={1.1: -5.0})
 
 
 def test_arrested_flow_is_flagged(preset):
