@@ -5,7 +5,8 @@ Particle-steps per second (flowing particles) on the periodic chute at size rati
 small + 625 large, the caption's contact law: r_c 0.6, t_c 0.005 sqrt(d_s/g), mu 0.5,
 dt = t_c/50, the same k and gamma for every pair), from a settled flowing state, on 1 and 2
 threads, in the same run as LAMMPS (``../shared/peers/in.chute_seg``, model ``granular``,
-one core) from the same state. Prints the ratio and the memory per particle.
+1 and 2 MPI ranks) from the same state, and a trivially parallel loop on 1 and 2 threads (what
+the machine gives two threads at that moment). Prints the ratios and the memory per particle.
 
     python3 benchmarks/dem_throughput.py --state settled.data          # a LAMMPS data file
     python3 benchmarks/dem_throughput.py --settle 40000                # settle first (with our DEM)
@@ -104,7 +105,8 @@ def engine_from_state(types, diam, x, v, w, box_si, threads, scene):
 
 
 def run_lammps(lmp, peers, workdir, datafile, scene_prefix, nsteps, np_ranks=1):
-    cmd = [lmp, "-in", str(peers / "in.chute_seg"), "-var", "scene", scene_prefix, "-var", "model", "granular",
+    mpi = ["mpirun", "-np", str(np_ranks)] if np_ranks > 1 else []
+    cmd = mpi + [lmp, "-in", str(peers / "in.chute_seg"), "-var", "scene", scene_prefix, "-var", "model", "granular",
            "-var", "datafile", datafile, "-var", "nrun", str(nsteps), "-var", "dumpend", "0",
            "-var", "thermo", str(nsteps), "-log", "none"]
     env = dict(os.environ, OMP_NUM_THREADS="1")
@@ -119,8 +121,39 @@ def run_lammps(lmp, peers, workdir, datafile, scene_prefix, nsteps, np_ranks=1):
     loop = float(m.group(1)) if m else wall
     m = re.search(r"([\d.]+)% CPU use", out.stdout)
     cpu_share = float(m.group(1)) / 100 if m else (cpu1.ru_utime - cpu0.ru_utime) / wall
-    # CPU seconds of the timed loop: loop wall time times the CPU share LAMMPS reports for it
-    return loop, loop * min(cpu_share, 1.0)
+    # CPU seconds of the timed loop: loop wall time times the CPU share LAMMPS reports (per rank)
+    return loop, loop * min(cpu_share, 1.0) * np_ranks
+
+
+def parallel_ceiling(n=20_000_000):
+    """Speedup of a trivially parallel Numba loop (no memory traffic, no shared data) on 2
+    threads against 1: the most any threaded code can get from this machine right now."""
+    import numba
+
+    from numba import njit, prange  # main() imported dem first, which set GOMP_SPINCOUNT
+
+    @njit(parallel=True)
+    def work(n, k):
+        out = np.zeros(k)
+        for c in prange(k):
+            acc = 0.0
+            for i in range(n):
+                acc += math.sin(i * 1e-7 + c)
+            out[c] = acc
+        return out
+
+    before = numba.get_num_threads()
+    times = {}
+    try:
+        for thr in (1, 2):
+            numba.set_num_threads(thr)
+            work(10, 2)
+            t0 = time.perf_counter()
+            work(n, 2)
+            times[thr] = time.perf_counter() - t0
+    finally:
+        numba.set_num_threads(before)
+    return times[1] / times[2]
 
 
 def main(argv=None):
@@ -176,14 +209,15 @@ def main(argv=None):
     if not a.state and a.settle < 80000:
         print(f"  warning: --settle {a.settle} is too short for the slab to land; the numbers are not "
               "for a dense flow", flush=True)
-    max_thr = numba.config.NUMBA_NUM_THREADS
-    res = {"lammps": [], 1: [], 2: []}      # wall-clock particle-steps/s
-    cpu = {"lammps": [], 1: []}              # per CPU-second (robust on a shared machine)
+    max_thr = min(2, numba.config.NUMBA_NUM_THREADS)
+    have_lmp = bool(a.lmp and shutil.which(a.lmp))
+    have_mpi = have_lmp and bool(shutil.which("mpirun"))
+    res = {}    # name -> wall-clock particle-steps/s per repetition
+    cpu = {}    # name -> particle-steps per CPU-second (robust on a shared machine)
+    ideal = []  # speedup of a trivially parallel loop on 2 threads: what the machine gives
     mem = None
     for rep in range(a.repeat):
-        for thr in (1, 2):
-            if thr > max_thr:
-                continue
+        for thr in range(1, max_thr + 1):
             e = engine_from_state(types, diam, x, v, w, box, thr, scene)
             e.step(200)  # warm: compile/load, first rebuilds
             c0 = time.process_time()
@@ -191,46 +225,47 @@ def main(argv=None):
             e.step(a.steps)
             el = time.perf_counter() - t0
             ec = time.process_time() - c0
-            res[thr].append(n_flow * a.steps / el)
-            if thr == 1:
-                cpu[1].append(n_flow * a.steps / ec)
-            else:
-                cpu.setdefault("work2", []).append(ec)   # CPU seconds of both threads together
-                cpu.setdefault("work1", []).append(a.steps * n_flow / cpu[1][-1] if cpu[1] else float("nan"))
+            key = f"segcal {thr}"
+            res.setdefault(key, []).append(n_flow * a.steps / el)
+            cpu.setdefault(key, []).append(n_flow * a.steps / ec)
             mem = e.memory_bytes() / len(e.diameters)
-            print(f"  segcal DEM, {thr} thread(s): {res[thr][-1]:.3g} particle-steps/s wall"
-                  + (f", {cpu[1][-1]:.3g} per CPU-second" if thr == 1 else "")
-                  + f" ({e.istate[2]} list builds, {e.istate[3] / n_flow:.2f} pairs per flowing particle)", flush=True)
-        if a.lmp and shutil.which(a.lmp):
-            loop, loop_cpu = run_lammps(a.lmp, peers, work, str(state), "r2", a.steps)
-            res["lammps"].append(n_flow * a.steps / loop)
-            cpu["lammps"].append(n_flow * a.steps / loop_cpu)
-            print(f"  LAMMPS granular, 1 core: {res['lammps'][-1]:.3g} particle-steps/s wall, "
-                  f"{cpu['lammps'][-1]:.3g} per CPU-second", flush=True)
-    best = {k: max(v) for k, v in res.items() if v}
-    bcpu = {k: max(v) for k, v in cpu.items() if v and k in ("lammps", 1)}
+            print(f"  segcal DEM, {thr} thread(s): {res[key][-1]:.3g} particle-steps/s wall, "
+                  f"{cpu[key][-1]:.3g} per CPU-second ({e.istate[2]} list builds, "
+                  f"{e.istate[3] / n_flow:.2f} pairs per flowing particle)", flush=True)
+        for ranks in ((1, 2) if have_mpi else (1,) if have_lmp else ()):
+            loop, loop_cpu = run_lammps(a.lmp, peers, work, str(state), "r2", a.steps, np_ranks=ranks)
+            key = f"LAMMPS {ranks}"
+            res.setdefault(key, []).append(n_flow * a.steps / loop)
+            cpu.setdefault(key, []).append(n_flow * a.steps / loop_cpu)
+            print(f"  LAMMPS granular, {ranks} MPI rank(s): {res[key][-1]:.3g} particle-steps/s wall, "
+                  f"{cpu[key][-1]:.3g} per CPU-second", flush=True)
+        if max_thr > 1:
+            ideal.append(parallel_ceiling())
+            print(f"  trivially parallel loop, 2 threads: {ideal[-1]:.2f}x", flush=True)
+
+    def ratio(num, den, table=res):
+        """Median over repetitions of the ratio within each one (the runs were back to back)."""
+        if num not in table or den not in table:
+            return float("nan")
+        return float(np.median([n / d for n, d in zip(table[num], table[den])]))
+
     print(f"\nbest of {a.repeat} (particle-steps per second, flowing particles; load average "
-          f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores):")
-    for k, v in best.items():
-        name = "LAMMPS 1 core" if k == "lammps" else f"segcal {k} thread(s)"
-        extra = f"   {bcpu[k]:.3g} per CPU-second" if k in bcpu else ""
-        print(f"  {name:>20}: {v:.3g} wall{extra}")
-    if res["lammps"] and res[1]:
-        # ratios within each repetition (the codes ran back to back), then their median
-        wall = np.median([o / l for o, l in zip(res[1], res["lammps"])])
-        per_cpu = np.median([o / l for o, l in zip(cpu[1], cpu["lammps"])])
-        print(f"  ratio segcal (1 thread) / LAMMPS (1 core), median over repetitions: {wall:.2f} wall-clock, "
-              f"{per_cpu:.2f} per CPU-second   (target >= 1.5)")
-    if res[1] and res[2]:
-        sp = np.median([b / o for o, b in zip(res[1], res[2])])
-        print(f"  speedup on 2 threads (median): {sp:.2f}   (target >= 1.8; needs 2 idle cores)")
-        if cpu.get("work2"):
-            eff = np.median([w1 / w2 for w1, w2 in zip(cpu["work1"], cpu["work2"])])
-            print(f"  2-thread work efficiency (1-thread CPU time / 2-thread CPU time): {eff:.2f}; "
-                  f"on 2 idle cores the speedup is at most {2 * eff:.2f}")
+          f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores; GOMP_SPINCOUNT={os.environ.get('GOMP_SPINCOUNT')}):")
+    for k in sorted(res):
+        print(f"  {k:>10}: {max(res[k]):.3g} wall   {max(cpu[k]):.3g} per CPU-second")
+    print(f"  ratio segcal (1 thread) / LAMMPS (1 core), median over repetitions: "
+          f"{ratio('segcal 1', 'LAMMPS 1'):.2f} wall-clock, {ratio('segcal 1', 'LAMMPS 1', cpu):.2f} per CPU-second"
+          "   (target >= 1.5)")
+    if max_thr > 1:
+        print(f"  speedup on 2 threads (median): segcal {ratio('segcal 2', 'segcal 1'):.2f}   (target >= 1.8); "
+              f"LAMMPS on 2 MPI ranks {ratio('LAMMPS 2', 'LAMMPS 1'):.2f}; "
+              f"a trivially parallel loop {np.median(ideal):.2f} (what the machine gives)")
+        print(f"  segcal 2 threads / LAMMPS 2 ranks: {ratio('segcal 2', 'LAMMPS 2'):.2f} wall-clock")
+        print(f"  2-thread work efficiency (1-thread CPU time / 2-thread CPU time): "
+              f"{ratio('segcal 2', 'segcal 1', cpu):.2f}")
     print(f"  memory: {mem:.0f} bytes per particle (segcal state + neighbour table)")
     shutil.rmtree(work, ignore_errors=True)
-    return best
+    return {k: max(v) for k, v in res.items()}
 
 
 if __name__ == "__main__":

@@ -29,10 +29,13 @@ from __future__ import annotations
 import math
 import os
 
-# OpenMP threads that spin long at each barrier stall badly when the cores are shared (measured
-# 10x slower on 2 threads on a loaded 2-core machine); spin briefly, then sleep. Must be set
-# before libgomp loads (the first parallel call); a value set by the user wins.
-os.environ.setdefault("GOMP_SPINCOUNT", "1000")
+# How long an idle OpenMP thread spins before it sleeps. libgomp's default (300000) stalled
+# badly on a loaded 2-core machine (10x slower on 2 threads: a spinning thread holds the core
+# its partner needs); 1000 made every parallel region pay a wake-up, which cost the threaded
+# step more than the second core gave (0.9-1.05x on 2 idle cores). 30000 spins across the
+# short gaps inside a step and sleeps between calls: 1.2-1.4x (benchmarks/dem_throughput.py).
+# Must be set before libgomp loads (the first parallel call); a value set by the user wins.
+os.environ.setdefault("GOMP_SPINCOUNT", "30000")
 
 import numpy as np  # noqa: E402
 from numba import njit, prange  # noqa: E402
@@ -50,8 +53,8 @@ MODEL_NORMAL, MODEL_TDISS, MODEL_FRICTION = 0, 1, 2
 P_DT, P_KN, P_GN, P_KT, P_GT, P_MU, P_L, P_W, P_GX, P_GY, P_GZ, P_SKIN, P_WALL, P_WALLZ, P_MAXOV, P_LOSTZ = range(16)
 N_PARAMS = 16
 # istate (int64 array) layout
-I_STEP, I_REBUILD, I_NBUILDS, I_NPAIRS = range(4)
-N_ISTATE = 4
+I_STEP, I_REBUILD, I_NBUILDS, I_NPAIRS, I_DRIFTED = range(5)   # I_DRIFTED: next step's drift already done
+N_ISTATE = 5
 
 
 # ----------------------------------------------------------------------------- neighbour list
@@ -662,7 +665,8 @@ def _forces_rot_serial(store, fric, pos, vel, omega, radius, n_flow, params, nl_
 def _forces_rot_chunks(store, fric, chunk_start, pos, vel, omega, radius, n_flow, params, nl_start, nl_j, hist,
                        wall_hist, pf, Fb, Tb, wall_f, wall_t, ovr, ovk):
     """Threaded Newton-3: chunk c of rows scatters into its own buffers Fb[c], Tb[c] (no races);
-    _reduce_finish sums the buffers in chunk order. Same bytes for the same number of chunks."""
+    _reduce_finish sums the buffers in chunk order and zeroes them for the next call (zeroing
+    here instead cost chunk 0 a pass over every row). Same bytes for the same number of chunks."""
     L = params[P_L]
     W = params[P_W]
     hL = 0.5 * L
@@ -679,11 +683,8 @@ def _forces_rot_chunks(store, fric, chunk_start, pos, vel, omega, radius, n_flow
     for ch in prange(nchunk):
         F = Fb[ch]
         T = Tb[ch]
-        # chunk ch writes only rows >= its first row (partners j > i); rows below stay unread
-        for i in range(chunk_start[ch], n_flow):
-            for c in range(3):
-                F[i, c] = 0.0
-                T[i, c] = 0.0
+        # chunk ch writes only rows >= its first row (partners j > i), into buffers that
+        # _reduce_finish left zeroed
         for i in range(chunk_start[ch], chunk_start[ch + 1]):
             worst = 0.0
             wk = -1
@@ -875,22 +876,35 @@ def _gather_finish(rot, n_flow, params, nl_start, pf, pti, ptj, touch, rev_start
 
 @njit(cache=True, error_model="numpy", parallel=True)
 def _reduce_finish(rot, n_flow, params, chunk_start, Fb, Tb, F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha,
-                   x_ref, disp2, kick):
-    """Sum the chunk buffers (in chunk order) into F, T, then _finish_one."""
+                   x_ref, disp2, ovr, kick, drift):
+    """Sum the chunk buffers (in chunk order) into F, T and zero what was read, then _finish_one;
+    with ``drift``, also the next step's opening half kick and drift (as _kick_drift), so the
+    threaded step needs two parallel regions instead of three.
+
+    Returns (alarms, moved): how many particles _checks would flag (non-finite, overlap beyond
+    the limit, below the lost level) and how many will have left half the skin after the next
+    drift; the serial _checks then runs only when there is an alarm (it finds the culprit).
+    """
     dt = params[P_DT]
     h = 0.5 * dt
     gx = params[P_GX]
     gy = params[P_GY]
     gz = params[P_GZ]
+    maxov = params[P_MAXOV]
+    lostz = params[P_LOSTZ]
+    half = 0.5 * params[P_SKIN]
+    lim = half * half
     nchunk = Fb.shape[0]
+    alarms = 0
+    moved = 0
     for i in prange(n_flow):
-        fx = Fb[0, i, 0]
-        fy = Fb[0, i, 1]
-        fz = Fb[0, i, 2]
-        tx = Tb[0, i, 0]
-        ty = Tb[0, i, 1]
-        tz = Tb[0, i, 2]
-        for ch in range(1, nchunk):
+        fx = 0.0
+        fy = 0.0
+        fz = 0.0
+        tx = 0.0
+        ty = 0.0
+        tz = 0.0
+        for ch in range(nchunk):
             if chunk_start[ch] > i:
                 break
             fx += Fb[ch, i, 0]
@@ -899,6 +913,9 @@ def _reduce_finish(rot, n_flow, params, chunk_start, Fb, Tb, F, T, inv_mass, inv
             tx += Tb[ch, i, 0]
             ty += Tb[ch, i, 1]
             tz += Tb[ch, i, 2]
+            for c in range(3):
+                Fb[ch, i, c] = 0.0
+                Tb[ch, i, c] = 0.0
         F[i, 0] = fx
         F[i, 1] = fy
         F[i, 2] = fz
@@ -907,18 +924,32 @@ def _reduce_finish(rot, n_flow, params, chunk_start, Fb, Tb, F, T, inv_mass, inv
         T[i, 2] = tz
         _finish_one(rot, i, fx, fy, fz, tx, ty, tz, dt, h, gx, gy, gz,
                     inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2, kick)
+        if drift:
+            for c in range(3):
+                v = vel[i, c] + h * acc[i, c]
+                vel[i, c] = v
+                pos[i, c] = pos[i, c] + dt * v
+            for c in range(3):
+                omega[i, c] = omega[i, c] + h * alpha[i, c]
+        d = disp2[i]
+        if not (d < 1e300) or ovr[i] > maxov or pos[i, 2] < lostz:
+            alarms += 1
+        elif d > lim:
+            moved += 1
+    return alarms, moved
 
 
 @njit(cache=True, error_model="numpy")
 def _set_chunks(n_flow, nl_start, chunk_start):
-    """Split the rows into len(chunk_start) - 1 contiguous chunks of about equal pair counts."""
+    """Split the rows into len(chunk_start) - 1 contiguous chunks of about equal cost: a pair
+    counts 2, a row 1 (its wall contact, loads and stores: measured ~10 ns a row, ~20 ns a pair)."""
     nchunk = chunk_start.shape[0] - 1
-    m = nl_start[n_flow]
+    m = 2 * nl_start[n_flow] + n_flow
     chunk_start[0] = 0
     i = 0
     for c in range(1, nchunk):
         target = (m * c) // nchunk
-        while i < n_flow and nl_start[i] < target:
+        while i < n_flow and 2 * nl_start[i] + i < target:
             i += 1
         chunk_start[c] = i
     chunk_start[nchunk] = n_flow
@@ -947,15 +978,20 @@ def _forces(model, serial, store, pos, vel, omega, radius, n_flow, params, nl_st
 
 @njit(cache=True, error_model="numpy")
 def _close(rot, serial, n_flow, params, nl_start, pf, pti, ptj, touch, rev_start, rev_pair, wall_f, wall_t,
-           F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2, kick, chunk_start, Fb, Tb):
+           F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2, ovr, kick, chunk_start, Fb, Tb,
+           drift=False):
+    """The step's closing half kick; ``drift`` (threaded rotating models only) fuses the next
+    step's opening half kick and drift into the same pass. Returns (alarms, moved) where the
+    pass counted them (_reduce_finish), else (-1, -1): run _checks."""
     if serial:
         _finish(rot, n_flow, params, F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2, kick)
     elif rot:
-        _reduce_finish(rot, n_flow, params, chunk_start, Fb, Tb, F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha,
-                       x_ref, disp2, kick)
+        return _reduce_finish(rot, n_flow, params, chunk_start, Fb, Tb, F, T, inv_mass, inv_inertia, pos, vel, omega,
+                              acc, alpha, x_ref, disp2, ovr, kick, drift)
     else:
         _gather_finish(rot, n_flow, params, nl_start, pf, pti, ptj, touch, rev_start, rev_pair, wall_f, wall_t,
                        F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2, kick)
+    return -1, -1
 
 
 @njit(cache=True, error_model="numpy")
@@ -1009,7 +1045,7 @@ def prime(model, serial, pos, vel, omega, radius, inv_mass, inv_inertia, n_flow,
     _forces(model, serial, True, pos, vel, omega, radius, n_flow, params, nl_start, nl_j, hist, wall_hist,
             pf, pti, ptj, touch, rev_start, rev_pair, F, T, wall_f, wall_t, ovr, ovk, chunk_start, Fb, Tb)
     _close(model != MODEL_NORMAL, serial, n_flow, params, nl_start, pf, pti, ptj, touch, rev_start, rev_pair,
-           wall_f, wall_t, F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2, 0.0,
+           wall_f, wall_t, F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2, ovr, 0.0,
            chunk_start, Fb, Tb)
     return _checks(n_flow, params, pos, radius, nl_start, nl_j, ovr, ovk, disp2, istate, info)
 
@@ -1025,13 +1061,23 @@ def run_steps(n_steps, model, serial, pos, vel, omega, radius, inv_mass, inv_ine
     models use one Newton-3 pass per chunk of rows into per-chunk buffers (one chunk per
     thread; same bytes for the same thread count); the normal model stores pair forces and
     gathers them (the same bytes as serial).
-    On TABLE_FULL the state is at a step boundary and untouched: grow the table, call again.
+    Threaded rotating models fuse each step's closing half kick with the next step's opening
+    half kick and drift (two parallel regions per step, not three), so their list is rebuilt
+    after the drift rather than before it: valid either way (the list is built where the
+    forces are evaluated), and the same arithmetic whether or not a call boundary falls
+    between the two, so checkpoints still resume to the same bytes.
+    On TABLE_FULL the state is at a step boundary and untouched: grow the table, call again
+    (fused path: drifted, with the rebuild pending; the next call does not drift again).
     """
     dt = params[P_DT]
     rot = model != MODEL_NORMAL
+    fused = rot and not serial
     half = 0.5 * params[P_SKIN]
     if not serial:
         _set_chunks(n_flow, nl_start, chunk_start)
+    if fused and istate[I_DRIFTED] == 0:
+        _kick_drift(rot, pos, vel, omega, acc, alpha, n_flow, dt)
+        istate[I_DRIFTED] = 1
     for s in range(n_steps):
         if istate[I_REBUILD] != 0:
             st = rebuild(pos, radius, n_flow, n_total, params, nl_start, nl_j, hist, rev_start, rev_pair,
@@ -1058,17 +1104,25 @@ def run_steps(n_steps, model, serial, pos, vel, omega, radius, inv_mass, inv_ine
                 info[0] = math.sqrt(worst)
                 info[1] = wi
                 return TOO_FAST, s
-        _kick_drift(rot, pos, vel, omega, acc, alpha, n_flow, dt)
-        _forces(model, serial, s == n_steps - 1, pos, vel, omega, radius, n_flow, params, nl_start, nl_j,
+        if not fused:
+            _kick_drift(rot, pos, vel, omega, acc, alpha, n_flow, dt)
+        last = s == n_steps - 1
+        _forces(model, serial, last, pos, vel, omega, radius, n_flow, params, nl_start, nl_j,
                 hist, wall_hist, pf, pti, ptj, touch, rev_start, rev_pair, F, T, wall_f, wall_t, ovr, ovk,
                 chunk_start, Fb, Tb)
-        _close(rot, serial, n_flow, params, nl_start, pf, pti, ptj, touch, rev_start, rev_pair,
-               wall_f, wall_t, F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2, 0.5 * dt,
-               chunk_start, Fb, Tb)
+        alarms, moved = _close(rot, serial, n_flow, params, nl_start, pf, pti, ptj, touch, rev_start, rev_pair,
+                               wall_f, wall_t, F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref,
+                               disp2, ovr, 0.5 * dt, chunk_start, Fb, Tb, fused and not last)
+        if fused:
+            istate[I_DRIFTED] = 0 if last else 1
         istate[I_STEP] += 1
-        st = _checks(n_flow, params, pos, radius, nl_start, nl_j, ovr, ovk, disp2, istate, info)
-        if st != OK:
-            return st, s + 1
+        if alarms == 0:   # counted in the closing pass: no serial scan between the parallel regions
+            if moved > 0:
+                istate[I_REBUILD] = 1
+        else:
+            st = _checks(n_flow, params, pos, radius, nl_start, nl_j, ovr, ovk, disp2, istate, info)
+            if st != OK:
+                return st, s + 1
     return OK, n_steps
 
 

@@ -309,7 +309,8 @@ class Engine:
     def load_state(self, d: dict) -> None:
         for n in STATE_ARRAYS:
             getattr(self, n)[...] = d[n]
-        self.istate[:] = d["istate"]
+        self.istate[:] = 0   # checkpoints from before I_DRIFTED hold 4 entries (it is 0 at every call end)
+        self.istate[: len(d["istate"])] = d["istate"]
         self.nl_start[:] = d["nl_start"]
         m = int(self.nl_start[self.n_flow])
         if m > self.cap:

@@ -130,16 +130,20 @@ def test_other_starts(kind):
     assert np.all(np.isfinite(sim.positions))
 
 
-def test_faults_are_named_errors():
+@pytest.mark.parametrize("threads", [1, 2])   # 2: the fused path counts alarms in its closing pass
+def test_faults_are_named_errors(threads):
     scene = dem.Scene.tiny(n_small=60)
-    sim = dem.Simulation(scene)
+    sim = dem.Simulation(scene, threads=threads)
     sim.positions[0, 2] = -5.0  # below the base and the wall
     with pytest.raises(dem.ParticleLost, match="left through the base"):
         sim.step(1)
-    sim = dem.Simulation(scene)
+    sim = dem.Simulation(scene, threads=threads)
     sim.velocities[3, 0] = np.nan
     with pytest.raises(dem.NonFiniteState, match="particle 3"):
         sim.step(1)
+    sim = dem.Simulation(scene.replace(time={"dt_over_tc": 0.9}), threads=threads)
+    with pytest.raises(dem.TimeStepTooLarge, match=r"safe dt"):
+        sim.step(3000)
 
 
 def test_a_full_neighbour_table_grows_without_changing_the_result():
