@@ -125,7 +125,7 @@ def run_lammps(lmp, peers, workdir, datafile, scene_prefix, nsteps, np_ranks=1):
     return loop, loop * min(cpu_share, 1.0) * np_ranks
 
 
-def parallel_ceiling(n=20_000_000):
+def parallel_ceiling(n=60_000_000):
     """Speedup of a trivially parallel Numba loop (no memory traffic, no shared data) on 2
     threads against 1: the most any threaded code can get from this machine right now."""
     import numba
