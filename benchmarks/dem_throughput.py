@@ -85,13 +85,21 @@ def write_lammps_data(path, types, diam, x, v, w, box):
             f.write("%d %.17g %.17g %.17g %.17g %.17g %.17g\n" % (i + 1, *v[i], *w[i]))
 
 
+def engine_order(types, x):
+    """Engine slot -> particle of the data file: flowing particles from the bottom up (as
+    dem.build numbers them), then the base (type 3)."""
+    flow = types != 3
+    up = np.flatnonzero(flow)[np.argsort(x[flow, 2], kind="stable")]
+    return np.concatenate([up, np.flatnonzero(~flow)])
+
+
 def engine_from_state(types, diam, x, v, w, box_si, threads, scene):
     """A dem Engine on the LAMMPS state (SI -> d_s, sqrt(d_s/g) units)."""
     from dem.engine import Engine
 
     tv = np.sqrt(D_S / G)
     flow = types != 3
-    order = np.concatenate([np.flatnonzero(flow), np.flatnonzero(~flow)])
+    order = engine_order(types, x)
     L = (box_si["x"][1] - box_si["x"][0]) / D_S
     W = (box_si["y"][1] - box_si["y"][0]) / D_S
     c = scene.contact
@@ -190,7 +198,7 @@ def main(argv=None):
         t0 = time.perf_counter()
         e.step(a.settle)
         print(f"settled {a.settle} steps with our DEM in {time.perf_counter() - t0:.1f} s", flush=True)
-        inv = np.argsort(np.concatenate([np.flatnonzero(types != 3), np.flatnonzero(types == 3)]))
+        inv = np.argsort(engine_order(types, x))
         tv = math.sqrt(D_S / G)
         pos = e.wrapped_positions()[inv] * D_S
         pos[:, 0] += box["x"][0]

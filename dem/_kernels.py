@@ -662,11 +662,14 @@ def _forces_rot_serial(store, fric, pos, vel, omega, radius, n_flow, params, nl_
 
 
 @njit(cache=True, error_model="numpy", parallel=True)
-def _forces_rot_chunks(store, fric, chunk_start, pos, vel, omega, radius, n_flow, params, nl_start, nl_j, hist,
-                       wall_hist, pf, Fb, Tb, wall_f, wall_t, ovr, ovk):
-    """Threaded Newton-3: chunk c of rows scatters into its own buffers Fb[c], Tb[c] (no races);
-    _reduce_finish sums the buffers in chunk order and zeroes them for the next call (zeroing
-    here instead cost chunk 0 a pass over every row). Same bytes for the same number of chunks."""
+def _forces_rot_chunks(store, fric, chunks, pos, vel, omega, radius, n_flow, params, nl_start, nl_j, hist,
+                       wall_hist, pf, Fg, Tg, Fb, Tb, wall_f, wall_t, ovr, ovk):
+    """Threaded Newton-3, one chunk of rows [a, b) per thread (no races): the terms of its own
+    rows go straight into F, T (no other chunk writes there: partners are j > i), the terms of
+    later rows j >= b into the chunk's buffers Fb[c], Tb[c], and the highest such row into
+    chunks[nchunk + 1 + c] (-1: none). With rows numbered from the bottom up (dem.build) those
+    are the few rows just above the chunk. _reduce_finish adds the buffers, in chunk order, to
+    the rows that have them and zeroes them. Same bytes for the same number of chunks."""
     L = params[P_L]
     W = params[P_W]
     hL = 0.5 * L
@@ -683,9 +686,14 @@ def _forces_rot_chunks(store, fric, chunk_start, pos, vel, omega, radius, n_flow
     for ch in prange(nchunk):
         F = Fb[ch]
         T = Tb[ch]
-        # chunk ch writes only rows >= its first row (partners j > i), into buffers that
-        # _reduce_finish left zeroed
-        for i in range(chunk_start[ch], chunk_start[ch + 1]):
+        a = chunks[ch]
+        b = chunks[ch + 1]
+        for i in range(a, b):
+            for c in range(3):
+                Fg[i, c] = 0.0
+                Tg[i, c] = 0.0
+        hi = -1
+        for i in range(a, b):
             worst = 0.0
             wk = -1
             xi = pos[i, 0]
@@ -698,13 +706,13 @@ def _forces_rot_chunks(store, fric, chunk_start, pos, vel, omega, radius, n_flow
             wxi = omega[i, 0]
             wyi = omega[i, 1]
             wzi = omega[i, 2]
-            # pairs where i is j in earlier rows of this chunk are in F[i], T[i]; own terms follow
-            ax = F[i, 0]
-            ay = F[i, 1]
-            az = F[i, 2]
-            bx = T[i, 0]
-            by = T[i, 1]
-            bz = T[i, 2]
+            # pairs where i is j in earlier rows of this chunk are in Fg[i], Tg[i]; own terms follow
+            ax = Fg[i, 0]
+            ay = Fg[i, 1]
+            az = Fg[i, 2]
+            bx = Tg[i, 0]
+            by = Tg[i, 1]
+            bz = Tg[i, 2]
             for k in range(nl_start[i], nl_start[i + 1]):
                 j = nl_j[k]
                 t, gx, gy, gz, tix, tiy, tiz, tjx, tjy, tjz, rat = _rot_pair(
@@ -725,13 +733,22 @@ def _forces_rot_chunks(store, fric, chunk_start, pos, vel, omega, radius, n_flow
                 bx += tix
                 by += tiy
                 bz += tiz
-                if j < n_flow:
+                if j < b:
+                    Fg[j, 0] -= gx
+                    Fg[j, 1] -= gy
+                    Fg[j, 2] -= gz
+                    Tg[j, 0] += tjx
+                    Tg[j, 1] += tjy
+                    Tg[j, 2] += tjz
+                elif j < n_flow:
                     F[j, 0] -= gx
                     F[j, 1] -= gy
                     F[j, 2] -= gz
                     T[j, 0] += tjx
                     T[j, 1] += tjy
                     T[j, 2] += tjz
+                    if j > hi:
+                        hi = j
             if wall:
                 t, gx, gy, gz, tix, tiy, tiz, rat = _rot_wall(fric, i, pos, vel, omega, radius, wall_hist, wz,
                                                               dt, kn, gn, kt, gt, mu)
@@ -746,14 +763,15 @@ def _forces_rot_chunks(store, fric, chunk_start, pos, vel, omega, radius, n_flow
             wall_t[i, 0] = tix
             wall_t[i, 1] = tiy
             wall_t[i, 2] = tiz
-            F[i, 0] = ax + gx
-            F[i, 1] = ay + gy
-            F[i, 2] = az + gz
-            T[i, 0] = bx + tix
-            T[i, 1] = by + tiy
-            T[i, 2] = bz + tiz
+            Fg[i, 0] = ax + gx
+            Fg[i, 1] = ay + gy
+            Fg[i, 2] = az + gz
+            Tg[i, 0] = bx + tix
+            Tg[i, 1] = by + tiy
+            Tg[i, 2] = bz + tiz
             ovr[i] = worst
             ovk[i] = wk
+        chunks[nchunk + 1 + ch] = hi
 
 
 # ----------------------------------------------------------------------------- integration
@@ -877,7 +895,7 @@ def _gather_finish(rot, n_flow, params, nl_start, pf, pti, ptj, touch, rev_start
 @njit(cache=True, error_model="numpy", parallel=True)
 def _reduce_finish(rot, n_flow, params, chunk_start, Fb, Tb, F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha,
                    x_ref, disp2, ovr, kick, drift):
-    """Sum the chunk buffers (in chunk order) into F, T and zero what was read, then _finish_one;
+    """Add the earlier chunks' buffers (in chunk order) to F, T and zero what was read, then _finish_one;
     with ``drift``, also the next step's opening half kick and drift (as _kick_drift), so the
     threaded step needs two parallel regions instead of three.
 
@@ -897,45 +915,47 @@ def _reduce_finish(rot, n_flow, params, chunk_start, Fb, Tb, F, T, inv_mass, inv
     nchunk = Fb.shape[0]
     alarms = 0
     moved = 0
-    for i in prange(n_flow):
-        fx = 0.0
-        fy = 0.0
-        fz = 0.0
-        tx = 0.0
-        ty = 0.0
-        tz = 0.0
-        for ch in range(nchunk):
-            if chunk_start[ch] > i:
-                break
-            fx += Fb[ch, i, 0]
-            fy += Fb[ch, i, 1]
-            fz += Fb[ch, i, 2]
-            tx += Tb[ch, i, 0]
-            ty += Tb[ch, i, 1]
-            tz += Tb[ch, i, 2]
-            for c in range(3):
-                Fb[ch, i, c] = 0.0
-                Tb[ch, i, c] = 0.0
-        F[i, 0] = fx
-        F[i, 1] = fy
-        F[i, 2] = fz
-        T[i, 0] = tx
-        T[i, 1] = ty
-        T[i, 2] = tz
-        _finish_one(rot, i, fx, fy, fz, tx, ty, tz, dt, h, gx, gy, gz,
-                    inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2, kick)
-        if drift:
-            for c in range(3):
-                v = vel[i, c] + h * acc[i, c]
-                vel[i, c] = v
-                pos[i, c] = pos[i, c] + dt * v
-            for c in range(3):
-                omega[i, c] = omega[i, c] + h * alpha[i, c]
-        d = disp2[i]
-        if not (d < 1e300) or ovr[i] > maxov or pos[i, 2] < lostz:
-            alarms += 1
-        elif d > lim:
-            moved += 1
+    # by chunk, as the force pass: each thread closes the rows it summed (they are in its cache)
+    for ch in prange(nchunk):
+        for i in range(chunk_start[ch], chunk_start[ch + 1]):
+            fx = F[i, 0]
+            fy = F[i, 1]
+            fz = F[i, 2]
+            tx = T[i, 0]
+            ty = T[i, 1]
+            tz = T[i, 2]
+            for cb in range(ch):   # the earlier chunks' terms for this row, in chunk order
+                if i > chunk_start[nchunk + 1 + cb]:
+                    continue
+                fx += Fb[cb, i, 0]
+                fy += Fb[cb, i, 1]
+                fz += Fb[cb, i, 2]
+                tx += Tb[cb, i, 0]
+                ty += Tb[cb, i, 1]
+                tz += Tb[cb, i, 2]
+                for c in range(3):
+                    Fb[cb, i, c] = 0.0
+                    Tb[cb, i, c] = 0.0
+            F[i, 0] = fx
+            F[i, 1] = fy
+            F[i, 2] = fz
+            T[i, 0] = tx
+            T[i, 1] = ty
+            T[i, 2] = tz
+            _finish_one(rot, i, fx, fy, fz, tx, ty, tz, dt, h, gx, gy, gz,
+                        inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2, kick)
+            if drift:
+                for c in range(3):
+                    v = vel[i, c] + h * acc[i, c]
+                    vel[i, c] = v
+                    pos[i, c] = pos[i, c] + dt * v
+                for c in range(3):
+                    omega[i, c] = omega[i, c] + h * alpha[i, c]
+            d = disp2[i]
+            if not (d < 1e300) or ovr[i] > maxov or pos[i, 2] < lostz:
+                alarms += 1
+            elif d > lim:
+                moved += 1
     return alarms, moved
 
 
@@ -943,7 +963,7 @@ def _reduce_finish(rot, n_flow, params, chunk_start, Fb, Tb, F, T, inv_mass, inv
 def _set_chunks(n_flow, nl_start, chunk_start):
     """Split the rows into len(chunk_start) - 1 contiguous chunks of about equal cost: a pair
     counts 2, a row 1 (its wall contact, loads and stores: measured ~10 ns a row, ~20 ns a pair)."""
-    nchunk = chunk_start.shape[0] - 1
+    nchunk = (chunk_start.shape[0] - 1) // 2   # then nchunk entries for _forces_rot_chunks
     m = 2 * nl_start[n_flow] + n_flow
     chunk_start[0] = 0
     i = 0
@@ -953,6 +973,8 @@ def _set_chunks(n_flow, nl_start, chunk_start):
             i += 1
         chunk_start[c] = i
     chunk_start[nchunk] = n_flow
+    for c in range(nchunk):
+        chunk_start[nchunk + 1 + c] = -1
 
 
 @njit(cache=True, error_model="numpy")
@@ -973,7 +995,7 @@ def _forces(model, serial, store, pos, vel, omega, radius, n_flow, params, nl_st
                                pf, F, T, wall_f, wall_t, ovr, ovk)
         else:
             _forces_rot_chunks(store, fric, chunk_start, pos, vel, omega, radius, n_flow, params, nl_start, nl_j,
-                               hist, wall_hist, pf, Fb, Tb, wall_f, wall_t, ovr, ovk)
+                               hist, wall_hist, pf, F, T, Fb, Tb, wall_f, wall_t, ovr, ovk)
 
 
 @njit(cache=True, error_model="numpy")

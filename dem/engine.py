@@ -138,7 +138,7 @@ class Engine:
             shape = (n, nf, 3) if n > 1 else (1, 1, 3)
             self.Fb = np.zeros(shape)
             self.Tb = np.zeros(shape)
-            self.chunk_start = np.zeros(n + 1, np.int64)
+            self.chunk_start = np.zeros(2 * n + 1, np.int64)   # row starts, then each chunk's highest cross row
 
     def _grow(self, needed):
         m = int(self.nl_start[self.n_flow])

@@ -156,3 +156,21 @@ def test_a_full_neighbour_table_grows_without_changing_the_result():
     b.step(4000)
     assert b.engine.cap > m
     assert a.positions.tobytes() == b.positions.tobytes()
+
+
+def test_threaded_step_is_the_serial_step_up_to_round_off():
+    # the threaded rotating path (chunked Newton-3, fused closing pass, rebuild after the
+    # drift) must integrate the same equations: over 3000 steps of a settling chute the two
+    # differ only by round-off, which grows but stays far below any physical scale
+    scene = dem.Scene.tiny(n_small=200)
+    a = dem.Simulation(scene, threads=1)
+    b = dem.Simulation(scene, threads=2)
+    a.step(3000)
+    b.step(3000)
+    L, W = scene.box.length, scene.box.width
+    d = a.engine.wrapped_positions() - b.engine.wrapped_positions()
+    d[:, 0] -= L * np.round(d[:, 0] / L)
+    d[:, 1] -= W * np.round(d[:, 1] / W)
+    assert np.abs(d).max() < 1e-9
+    assert np.abs(a.velocities - b.velocities).max() < 1e-9
+    assert b.engine.istate[2] > 10   # the list was rebuilt many times on the way
