@@ -961,8 +961,9 @@ def _reduce_finish(rot, n_flow, params, chunk_start, Fb, Tb, F, T, inv_mass, inv
 
 @njit(cache=True, error_model="numpy")
 def _set_chunks(n_flow, nl_start, chunk_start):
-    """Split the rows into len(chunk_start) - 1 contiguous chunks of about equal cost: a pair
-    counts 2, a row 1 (its wall contact, loads and stores: measured ~10 ns a row, ~20 ns a pair)."""
+    """Split the rows into nchunk = (len(chunk_start) - 1) // 2 contiguous chunks of about equal
+    cost: a pair counts 2, a row 1 (its wall contact, loads and stores: measured ~10 ns a row,
+    ~20 ns a pair). chunk_start[nchunk + 1:] (each chunk's highest row above it) reset to -1."""
     nchunk = (chunk_start.shape[0] - 1) // 2   # then nchunk entries for _forces_rot_chunks
     m = 2 * nl_start[n_flow] + n_flow
     chunk_start[0] = 0

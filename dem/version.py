@@ -8,4 +8,4 @@ by an older engine are then run again instead of being silently reused. Changes 
 every trajectory bit-identical (speed, I/O, messages) need no bump.
 """
 
-ENGINE_VERSION = "2026.12.12-2"
+ENGINE_VERSION = "2026.12.12-3"   # -3: particles numbered bottom-up by dem.build; threaded path reworked
