@@ -26,7 +26,8 @@ Two bases, the same code:
 Knobs (``KNOBS``): ``dt`` (dt/t_c 1/25, 1/10; base 1/50), ``tc`` (t_c; the two of
 0.005, 0.02, 0.05 that are not the base's), ``box`` (length at the same depth),
 ``start`` (segregated; the paper base also mixed), ``model`` (normal,
-tangential-dissipation; base friction), and two analysis-only knobs re-analysed from the
+tangential-dissipation; base friction), ``seed`` (the base again from another random
+packing and base: the run-to-run spread that the block intervals do not see), and two analysis-only knobs re-analysed from the
 base runs without new DEM: ``width`` (coarse-graining 0.25, 1.0; base 0.5) and ``window``
 (averaging over [t_s, t_s + L] from the base run's steady time t_s instead of [t_s, t_end]).
 Extra rows: ``quick`` (the ``quick`` preset as it stands, the three ratios) and candidate
@@ -142,6 +143,7 @@ def _base_reduced():
         Setting("dt", "t_c/10", {"time.dt_over_tc": 0.1}),
         Setting("tc", "0.05", {"contact.t_c": 0.05}),
         Setting("quick", "preset", {}, preset="quick"),
+        Setting("seed", "1", {"seed": 1}),
         Setting("start", "segregated", {"start.kind": "segregated"}),
         Setting("model", "normal", {"contact.model": "normal"}),
         Setting("model", "tangential-dissipation", {"contact.model": "tangential-dissipation"}),
@@ -191,6 +193,9 @@ def sweep_table(base: Base, setting: Setting) -> dict:
         preset = base.preset
     nested = {}
     for k, v in scene.items():
+        if "." not in k:  # seed
+            nested[k] = v
+            continue
         sec, key = k.split(".", 1)
         nested.setdefault(sec, {})[key] = v
     out = {"preset": preset, "mode": "grid", "out": setting.name,
