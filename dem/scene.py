@@ -330,18 +330,27 @@ class Scene:
 
     def replace(self, **parts) -> "Scene":
         """A copy with some fields changed: ``scene.replace(contact={"mu": 0.3}, seed=2)``."""
-        kw = {}
+        return self._with({n: getattr(self, n) for n in list(_PARTS) + ["seed"]}, parts)
+
+    @classmethod
+    def _with(cls, base: dict, parts: dict) -> "Scene":
+        """The scene of ``base`` (part name -> part, and ``seed``) with ``parts`` applied.
+
+        All changes are applied before the scene is validated, so changes that are only valid
+        together (a size ratio with the wider box it needs) can be made in one call.
+        """
+        kw = dict(base)
         for name, value in parts.items():
             if name == "seed":
                 kw["seed"] = value
             elif name in _PARTS:
                 if isinstance(value, dict):
                     _check_keys(name, value, _PARTS[name])
-                    value = dataclasses.replace(getattr(self, name), **value)
+                    value = dataclasses.replace(kw[name], **value)
                 kw[name] = value
             else:
                 raise ValueError(f"{name}: unknown scene part (allowed: {', '.join(list(_PARTS) + ['seed'])})")
-        return dataclasses.replace(self, **kw)
+        return cls(**kw)
 
     # -- presets
     @classmethod
@@ -351,11 +360,11 @@ class Scene:
         83.3 x 5 d_s box at 25 degrees, 5000 small particles and equal-volume large ones, a
         random rough base, dt = t_c / 50, the random start; t_end = 100.
         """
-        s = cls(particles=Particles(size_ratio=size_ratio, n_small=5000, phi0=0.5),
-                box=Box(), base=Base(), contact=Contact(model="friction", r_c=0.6, t_c=0.005, mu=0.5),
-                time=Time(dt_over_tc=0.02, t_end=100.0, output_interval=1.0, checkpoint_interval=10.0),
-                start=Start(kind="random"))
-        return s.replace(**parts) if parts else s
+        return cls._with(dict(
+            particles=Particles(size_ratio=size_ratio, n_small=5000, phi0=0.5),
+            box=Box(), base=Base(), contact=Contact(model="friction", r_c=0.6, t_c=0.005, mu=0.5),
+            time=Time(dt_over_tc=0.02, t_end=100.0, output_interval=1.0, checkpoint_interval=10.0),
+            start=Start(kind="random"), numerics=Numerics(), seed=0), parts)
 
     @classmethod
     def paper_as_run(cls, size_ratio: float = 2.0, **parts) -> "Scene":
@@ -366,23 +375,23 @@ class Scene:
         collision then has t_c = 0.0287 and r_c = 0.38. t_end = 2000.
         """
         r_c, t_c = _as_run_contact()
-        s = cls(particles=Particles(size_ratio=size_ratio, n_small=5000, phi0=0.5),
-                box=Box(), base=Base(), contact=Contact(model="friction", r_c=r_c, t_c=t_c, mu=0.8),
-                time=Time(dt_over_tc=0.02, t_end=2000.0, output_interval=10.0, checkpoint_interval=50.0),
-                start=Start(kind="random"))
-        return s.replace(**parts) if parts else s
+        return cls._with(dict(
+            particles=Particles(size_ratio=size_ratio, n_small=5000, phi0=0.5),
+            box=Box(), base=Base(), contact=Contact(model="friction", r_c=r_c, t_c=t_c, mu=0.8),
+            time=Time(dt_over_tc=0.02, t_end=2000.0, output_interval=10.0, checkpoint_interval=50.0),
+            start=Start(kind="random"), numerics=Numerics(), seed=0), parts)
 
     @classmethod
     def tiny(cls, size_ratio: float = 1.5, n_small: int = 200, *, model: str = "friction",
              t_end: float = 1.0, **parts) -> "Scene":
         """A cheap chute for tests: a 10 x 5 d_s box, ``n_small`` small particles, the as-run law."""
         r_c, t_c = _as_run_contact()
-        s = cls(particles=Particles(size_ratio=size_ratio, n_small=n_small, phi0=0.5),
-                box=Box(length=10.0, width=5.0, inclination=25.0), base=Base(),
-                contact=Contact(model=model, r_c=r_c, t_c=t_c, mu=0.8),
-                time=Time(dt_over_tc=0.02, t_end=t_end, output_interval=t_end / 4, checkpoint_interval=t_end / 2),
-                start=Start(kind="mixed"))
-        return s.replace(**parts) if parts else s
+        return cls._with(dict(
+            particles=Particles(size_ratio=size_ratio, n_small=n_small, phi0=0.5),
+            box=Box(length=10.0, width=5.0, inclination=25.0), base=Base(),
+            contact=Contact(model=model, r_c=r_c, t_c=t_c, mu=0.8),
+            time=Time(dt_over_tc=0.02, t_end=t_end, output_interval=t_end / 4, checkpoint_interval=t_end / 2),
+            start=Start(kind="mixed"), numerics=Numerics(), seed=0), parts)
 
     # -- TOML
     def to_dict(self) -> dict:
