@@ -6,7 +6,9 @@ over one segregation time and a half, interpolated onto 100 zhat points, plus no
 over 2 points (as coarse-graining makes it). Prints the fit, its cost split into solves of
 eq. (6) (number, seconds per solve, time steps and Newton sweeps of one solve) and the rest.
 
-    python benchmarks/fit_transient.py [--nz 100] [--time-tol 1e-3] [--noise 0.01]
+    python benchmarks/fit_transient.py [--backend scipy|fipy] [--nz 100] [--time-tol T] [--noise 0.01]
+
+(--time-tol default: the fit's, 1e-6 for scipy, 1e-3 for fipy.)
 """
 
 import argparse
@@ -20,11 +22,14 @@ from scipy.ndimage import gaussian_filter1d
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--nz", type=int, default=100)
-    ap.add_argument("--time-tol", type=float, default=1e-3)
+    ap.add_argument("--backend", choices=("scipy", "fipy"), default="scipy")
+    ap.add_argument("--time-tol", type=float, default=None)
     ap.add_argument("--noise", type=float, default=0.01)
     ap.add_argument("--profiles", type=int, default=20)
     ap.add_argument("--points", type=int, default=100)
     args = ap.parse_args()
+    if args.time_tol is None:
+        args.time_tol = 1e-6 if args.backend == "scipy" else 1e-3
 
     from compare.fit_transient import fit_transient
     from continuum import solve
@@ -40,12 +45,15 @@ def main():
     data = xr.DataArray(clean + e / e.std() * args.noise, dims=("t", "z"),
                         coords={"t": times, "z": z}, attrs={"correlation_length": 2.0 / args.points})
 
-    # one solve at the fit's settings, for the time per solve
+    # one solve at the fit's settings, for the time per solve (after one warm-up call)
+    solve(S, D, phi0, times[:2], nz=args.nz, time_tol=args.time_tol, backend=args.backend)
     tic = time.perf_counter()
-    one = solve(S, D, phi0, times, nz=args.nz, time_tol=args.time_tol, sweep_tol=1e-9)
+    one = solve(S, D, phi0, times, nz=args.nz, time_tol=args.time_tol, sweep_tol=1e-9,
+                backend=args.backend)
     t_one = time.perf_counter() - tic
     tic = time.perf_counter()
-    fit = fit_transient(data, phi_initial=phi0, nz=args.nz, time_tol=args.time_tol)
+    fit = fit_transient(data, phi_initial=phi0, nz=args.nz, time_tol=args.time_tol,
+                        backend=args.backend)
     wall = time.perf_counter() - tic
     print(f"data: {times.size - 1} profiles x {z.size} points after t0, noise sd {args.noise}")
     print(fit.summary())
@@ -54,9 +62,13 @@ def main():
     print(f"fit wall time {wall:.1f} s (target < 60 s)")
     print(f"  solves of eq. (6): {fit.n_solves} taking {fit.solve_seconds:.1f} s "
           f"({fit.solve_seconds / wall:.0%} of the wall time); by stage {fit.model_settings['stage_solves']}")
-    print(f"  one solve (nz = {args.nz}, time_tol = {args.time_tol:g}): {t_one:.2f} s, "
-          f"{one.attrs['steps']} steps, {one.attrs['sweeps']} Newton sweeps, "
-          f"{1e3 * t_one / one.attrs['sweeps']:.1f} ms per sweep")
+    if args.backend == "fipy":
+        print(f"  one solve (fipy, nz = {args.nz}, time_tol = {args.time_tol:g}): {t_one:.2f} s, "
+              f"{one.attrs['steps']} steps, {one.attrs['sweeps']} Newton sweeps, "
+              f"{1e3 * t_one / one.attrs['sweeps']:.1f} ms per sweep")
+    else:
+        print(f"  one solve (scipy BDF, nz = {args.nz}, rtol = atol = {args.time_tol:g}): "
+              f"{1e3 * t_one:.1f} ms, {one.attrs.get('rhs_calls')} right-hand-side calls")
     print(f"  rest (noise model, interpolation, optimiser): {wall - fit.solve_seconds:.1f} s")
 
 

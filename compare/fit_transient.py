@@ -318,11 +318,11 @@ def _noise_model(r, J, corr_points, confidence):
 class _Model:
     """Eq. (6) from a fixed initial profile at the data's times, on the data's zhat."""
 
-    def __init__(self, init, t_initial, times, z, nz, time_tol, scheme):
+    def __init__(self, init, t_initial, times, z, nz, time_tol, scheme, backend="scipy"):
         from continuum import cell_centres
 
         self.init, self.t0, self.times, self.z = init, t_initial, times, z
-        self.nz, self.time_tol, self.scheme = nz, time_tol, scheme
+        self.nz, self.time_tol, self.scheme, self.backend = nz, time_tol, scheme, backend
         self.zc = cell_centres(nz)
         self.cache = {}
         self.n_solves = 0
@@ -343,7 +343,7 @@ class _Model:
         tic = _time.perf_counter()
         try:
             sol = solve(S, D, self.init, out_t - self.t0, nz=self.nz, scheme=self.scheme,
-                        time_tol=self.time_tol, sweep_tol=1e-9).values[1:]
+                        time_tol=self.time_tol, sweep_tol=1e-9, backend=self.backend).values[1:]
             ok = True
         except RuntimeError:  # the solver could not advance: treat as a very bad fit
             sol, ok = np.full((self.times.size, self.nz), np.nan), False
@@ -360,7 +360,7 @@ class _Model:
         """d model / d (log S_r, log D_r), with one extra solve instead of two.
 
         Eq. (6) is invariant under (S_r, D_r, t - t0) -> (c S_r, c D_r, (t - t0) / c), and so
-        is its backward-Euler solution: at fixed P_s, d phi / d log S_r = (t - t0) d phi / dt,
+        are its adaptive backward-Euler (FiPy) and BDF (SciPy) solutions: at fixed P_s, d phi / d log S_r = (t - t0) d phi / dt,
         which is the right-hand side of eq. (6) evaluated on the model. Only the direction
         in log D_r at fixed S_r needs a forward difference (step h):
         d/d log S_r |_(D_r) = (t - t0) phi_t - d/d log D_r |_(S_r).
@@ -460,8 +460,8 @@ def _fd_jacobian(model, x, h):
     return J
 
 
-def fit_transient(phi, *, phi_initial=None, t_initial=None, nz=100, time_tol=1e-3,
-                  scheme="auto", guess=None, correlation_length=None, confidence=0.95,
+def fit_transient(phi, *, phi_initial=None, t_initial=None, nz=100, time_tol=None,
+                  scheme="auto", backend="scipy", guess=None, correlation_length=None, confidence=0.95,
                   max_correlation=0.995, conserve_mean=True, coarse_stage=False,
                   max_nfev=40, diff_step=3e-3, refine_tol="auto", initial_draws="auto",
                   refuse=True):
@@ -482,10 +482,17 @@ def fit_transient(phi, *, phi_initial=None, t_initial=None, nz=100, time_tol=1e-
         Profiles at t <= t_initial are not fitted.
     nz : int
         Cells of the model (:func:`continuum.solve`), >= 10.
-    time_tol : float
-        Time-step tolerance of the model (``continuum.solve``), in (0, 0.05].
+    time_tol : float, optional
+        Time tolerance of the model (``continuum.solve``), in (0, 0.05]. Default 1e-6 with
+        the SciPy backend (rtol = atol of BDF: model error ~2e-7), 1e-3 with FiPy (local
+        error per backward-Euler step; the time error is then extrapolated away, see
+        ``refine_tol``).
     scheme : str
         Flux scheme of the model (``continuum.solve``).
+    backend : {"scipy", "fipy"}
+        Solver of eq. (6) (``continuum.solve``): ``scipy`` (default; the same cells and
+        fluxes by the method of lines, BDF; one solve of 20 profiles costs ~20 ms) or
+        ``fipy`` (backward Euler in FiPy, ~2 s per solve; docs/transient.md compares them).
     guess : (float, float), optional
         Starting (S_r, D_r); default from the data (centre-of-mass fall and eq. 7).
     correlation_length : float, optional
@@ -508,14 +515,15 @@ def fit_transient(phi, *, phi_initial=None, t_initial=None, nz=100, time_tol=1e-
         Forward-difference step of the Jacobian in log-parameters.
     refine_tol : float, "auto" or None
         After the fit, Gauss-Newton corrections (at most two, each one solve) with a model
-        of this time tolerance; ``auto``: time_tol / 10. Backward Euler is first order in
-        time: at time_tol = 1e-3 alone the fit is biased by about 2%, after the correction
-        by a few tenths of a percent. None: no correction.
+        of this time tolerance; ``auto``: time_tol / 10 with FiPy, None with SciPy (BDF at
+        its default tolerance has no time error worth correcting). Backward Euler is first
+        order in time: at time_tol = 1e-3 alone the fit is biased by about 2%, after the
+        correction by a few tenths of a percent. None: no correction.
     initial_draws : int or "auto"
         Solves that propagate the noise of the first profile, when it is the initial one:
         the initial profile is perturbed by draws of the fitted noise model and the model's
         response is mapped onto the parameters with the linearised fit; their covariance is
-        added. ``auto``: 6 with ``phi_initial=None``, else 0.
+        added. ``auto``: with ``phi_initial=None`` 6 (FiPy) or 20 (SciPy), else 0.
     refuse : bool
         False: return the fit even where the identifiability checks after the fit fail
         (bound, correlation, change over noise), for diagnosis; the numbers are then not
@@ -536,6 +544,10 @@ def fit_transient(phi, *, phi_initial=None, t_initial=None, nz=100, time_tol=1e-
     phi, t, z, y = _check_data(phi)
     if isinstance(nz, bool) or not isinstance(nz, (int, np.integer)) or nz < 10:
         raise ValueError(f"nz = {nz!r}: must be an integer >= 10")
+    if backend not in ("scipy", "fipy"):
+        raise ValueError(f"backend = {backend!r}: must be 'scipy' or 'fipy'")
+    if time_tol is None:
+        time_tol = 1e-6 if backend == "scipy" else 1e-3
     if not (isinstance(time_tol, (int, float)) and 0 < time_tol <= 0.05):
         raise ValueError(f"time_tol = {time_tol!r}: must be in (0, 0.05]")
     if not 0 < confidence < 1:
@@ -547,7 +559,7 @@ def fit_transient(phi, *, phi_initial=None, t_initial=None, nz=100, time_tol=1e-
     if isinstance(refine_tol, str):
         if refine_tol != "auto":
             raise ValueError(f"refine_tol = {refine_tol!r}: must be 'auto', None or a number")
-        refine_tol = time_tol / 10.0
+        refine_tol = time_tol / 10.0 if backend == "fipy" else None
     if refine_tol is not None and not (isinstance(refine_tol, (int, float)) and refine_tol > 0):
         raise ValueError(f"refine_tol = {refine_tol!r}: must be > 0 (or 'auto' or None)")
     if not (initial_draws == "auto" or (isinstance(initial_draws, (int, np.integer))
@@ -598,7 +610,7 @@ def fit_transient(phi, *, phi_initial=None, t_initial=None, nz=100, time_tol=1e-
     if coarse_stage and nz >= 20:
         pick = np.unique(np.round(np.linspace(0, m - 1, min(m, 6))).astype(int))
         cm = _Model(np.interp(cell_centres(nz // 2), zc, init), t_initial, tf[pick], z,
-                    nz // 2, max(time_tol, 1e-2), scheme)
+                    nz // 2, max(time_tol, 1e-2), scheme, backend)
         res_c = optimize.least_squares(lambda x: (cm(x) - yf[pick]).ravel(), x0,
                                        jac=lambda x: cm.jacobian(x, 1e-2), bounds=(lo, hi),
                                        method="trf", x_scale=1.0, xtol=1e-3, ftol=1e-4,
@@ -608,7 +620,7 @@ def fit_transient(phi, *, phi_initial=None, t_initial=None, nz=100, time_tol=1e-
         solve_s += cm.seconds
         stage_solves["coarse"] = (cm.n_solves, round(cm.seconds, 2))
 
-    model = _Model(init, t_initial, tf, z, nz, time_tol, scheme)
+    model = _Model(init, t_initial, tf, z, nz, time_tol, scheme, backend)
     res = optimize.least_squares(lambda x: (model(x) - yf).ravel(), x0,
                                  jac=lambda x: model.jacobian(x, diff_step),
                                  bounds=(lo, hi), method="trf", x_scale=1.0, xtol=1e-3,
@@ -620,14 +632,15 @@ def fit_transient(phi, *, phi_initial=None, t_initial=None, nz=100, time_tol=1e-
     # time stepping biases the fit by ~2% at time_tol = 1e-3), linearised with J
     refine_steps = 0
     if refine_tol is not None and refine_tol < time_tol:
-        fine = _Model(init, t_initial, tf, z, nz, refine_tol, scheme)
+        fine = _Model(init, t_initial, tf, z, nz, refine_tol, scheme, backend)
         A = np.linalg.inv(J.T @ J)
         f_fine = fine(x)
         g_main = A @ (J.T @ (yf - fitted).ravel())  # what is left of the main stage
         g_fine = A @ (J.T @ (yf - f_fine).ravel())  # a Gauss-Newton step with the fine model
         # error per step ~ tol with a first-order method: global error ~ sqrt(tol), so
         # extrapolate the model-resolution correction from tol to 0 (Richardson in sqrt(tol))
-        ratio = math.sqrt(refine_tol / time_tol)
+        # (backward Euler, FiPy); BDF (SciPy) is of higher order: a plain Gauss-Newton step
+        ratio = math.sqrt(refine_tol / time_tol) if backend == "fipy" else 0.0
         step = g_main + (g_fine - g_main) / (1.0 - ratio)
         x_new = np.clip(x + step, lo, hi)
         fitted = f_fine + (J @ (x_new - x)).reshape(f_fine.shape) + (
@@ -661,7 +674,7 @@ def fit_transient(phi, *, phi_initial=None, t_initial=None, nz=100, time_tol=1e-
     Rz = info.pop("_Rz")
     sig2 = info["sigma"] ** 2
     if initial_draws == "auto":
-        initial_draws = 6 if phi_initial is None else 0
+        initial_draws = (6 if backend == "fipy" else 20) if phi_initial is None else 0
     if initial_draws and sig2 > 0:
         # the first profile's noise, propagated: perturb the initial profile with draws of
         # the fitted noise model (mean removed: the mean is the all-profile mean), and map
@@ -740,7 +753,7 @@ def fit_transient(phi, *, phi_initial=None, t_initial=None, nz=100, time_tol=1e-
         phi=phi, model=model_da, residuals=resid_da, initial=init_da, t_initial=t_initial,
         n_eff=dof + 2.0, noise=info, change_ratio=change_ratio, n_solves=n_solves,
         solve_seconds=solve_s, wall_seconds=_time.perf_counter() - tic,
-        model_settings={"nz": nz, "time_tol": time_tol, "scheme": scheme,
+        model_settings={"nz": nz, "time_tol": time_tol, "scheme": scheme, "backend": backend,
                         "refine_tol": refine_tol, "refine_steps": refine_steps,
                         "stage_solves": stage_solves,
                         "optimizer_status": int(res.status), "nfev": int(res.nfev)},

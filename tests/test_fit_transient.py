@@ -27,8 +27,10 @@ def noisy(clean, sd, seed):
 
 @functools.lru_cache(maxsize=None)
 def clean_truth(phi0):
-    """continuum.solve, finer than the fit's model (nz = 100, time_tol = 3e-5), on Z."""
-    truth = solve(S_TRUE, D_TRUE, phi0, TIMES, nz=100, time_tol=3e-5)
+    """continuum.solve, much finer than the fit's model (nz = 400, BDF at 1e-10: time error
+    ~1e-9, space ~1e-6), on Z. (FiPy at nz = 100, time_tol = 3e-5, the truth of the first
+    version, is off by 2.4e-4 on average: backward Euler's time error, a tenth of the noise.)"""
+    truth = solve(S_TRUE, D_TRUE, phi0, TIMES, nz=400, time_tol=1e-10, backend="scipy")
     return np.array([np.interp(Z, truth.z.values, row) for row in truth.values])
 
 
@@ -40,17 +42,20 @@ def synthetic(phi0, sd, seed):
                         attrs={"correlation_length": ELL * dz})
 
 
-FIT = {"nz": 48, "time_tol": 3e-3}  # cheap model; the fit extrapolates its time error away
+FIT = {"nz": 48}  # the default backend (scipy BDF, time_tol 1e-6); nz 48 is enough at P_s 7.35
+FIT_FIPY = {"nz": 48, "time_tol": 3e-3, "backend": "fipy"}  # the fit extrapolates its time error away
 
 
-@pytest.fixture(scope="module", params=[0.5, 0.3], ids=["phi0=0.5, from the first profile",
-                                                         "phi0=0.3, well-mixed start given"])
+@pytest.fixture(scope="module", params=[(0.5, "scipy"), (0.3, "scipy"), (0.3, "fipy")],
+                ids=["phi0=0.5, from the first profile", "phi0=0.3, well-mixed start given",
+                     "phi0=0.3, well-mixed start given, FiPy backend"])
 def fitted(request):
-    phi0 = request.param
+    phi0, backend = request.param
     data = synthetic(phi0, 0.003, seed=int(phi0 * 10))
     # phi0 = 0.5: the default, started from the (noisy) first profile, whose noise the fit
     # propagates; phi0 = 0.3: started from the known well-mixed state (docs/transient.md)
-    return phi0, fit_transient(data, phi_initial=None if phi0 == 0.5 else phi0, **FIT)
+    return phi0, fit_transient(data, phi_initial=None if phi0 == 0.5 else phi0,
+                               **(FIT if backend == "scipy" else FIT_FIPY))
 
 
 def test_recovers_S_r_and_D_r_within_2_percent_with_covering_intervals(fitted):
@@ -65,6 +70,7 @@ def test_recovers_S_r_and_D_r_within_2_percent_with_covering_intervals(fitted):
     assert (fit.ci95_S_r[1] - fit.ci95_S_r[0]) > (fit.ci95_iid_S_r[1] - fit.ci95_iid_S_r[0])
     assert fit.noise["sigma"] == pytest.approx(0.003, rel=0.3)
     assert fit.model.dims == ("t", "z") and fit.model.shape == fit.phi.shape
+    assert fit.model_settings["backend"] in ("scipy", "fipy")
     assert fit.residuals.sizes["t"] == TIMES.size - 1
     assert float(np.sqrt((fit.residuals ** 2).mean())) < 0.005
 
@@ -110,17 +116,21 @@ def test_bad_input_names_the_argument():
         fit_transient(data, phi_initial=np.ones(7))
     with pytest.raises(ValueError, match="t_initial"):
         fit_transient(data, t_initial=0.1)
+    with pytest.raises(ValueError, match="backend"):
+        fit_transient(data, backend="petsc")
 
 
 def test_jacobian_from_the_time_scaling_matches_differences():
     """d phi / d log S_r at fixed P_s = (t - t0) d phi / dt (eq. 6 is invariant under time scaling)."""
     zc = cell_centres(32)
-    m = _Model(np.full(32, 0.5), 0.0, np.array([0.05, 0.2]), Z, 32, 1e-3, "auto")
     x = np.array([math.log(S_TRUE), math.log(D_TRUE)])
-    ja, jf = m.jacobian(x, 1e-3), _fd_jacobian(m, x, 1e-3)
     assert zc.size == 32
-    for p in range(2):  # differ by the time-discretisation error (first order)
-        assert np.linalg.norm(ja[:, p] - jf[:, p]) < 0.06 * np.linalg.norm(jf[:, p])
+    # FiPy: differ by the time-discretisation error (first order); BDF at 1e-6: much less
+    for backend, tol, rel in (("fipy", 1e-3, 0.06), ("scipy", 1e-6, 0.01)):
+        m = _Model(np.full(32, 0.5), 0.0, np.array([0.05, 0.2]), Z, 32, tol, "auto", backend)
+        ja, jf = m.jacobian(x, 1e-3), _fd_jacobian(m, x, 1e-3)
+        for p in range(2):
+            assert np.linalg.norm(ja[:, p] - jf[:, p]) < rel * np.linalg.norm(jf[:, p]), backend
 
 
 def test_transient_profiles_scale_each_time_by_its_own_bounds():
