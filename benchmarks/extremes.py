@@ -7,6 +7,8 @@ One core, one Numba thread (``NUMBA_NUM_THREADS=1``); results go to ``runs/extre
     python benchmarks/extremes.py dt               # dt/t_c scan on the quick chute (flowing, and from the start)
     python benchmarks/extremes.py run NAME [--t-end T]   # one scene of SCENES into runs/extremes/NAME
     python benchmarks/extremes.py fit NAME         # the pipeline on it: compare.reproduce.analyse_run, fit_profiles
+    python benchmarks/extremes.py null NAME        # ratio 1: P_s of random relabellings of the same run
+    python benchmarks/extremes.py state NAME       # mean velocity, energy, heights over time
     python benchmarks/extremes.py list             # the scenes
 
 Every scene is the ``quick`` preset's (docs/reproduce.md) with the changes listed in SCENES.
@@ -65,8 +67,25 @@ def _write(path, record):
 
 
 # ----------------------------------------------------------------------------- collisions
+def pair_limit(r_c, mass_factor=1.0):
+    """Largest stable dt / t_c of one linear spring-dashpot contact under the engine's scheme.
+
+    Velocity-Verlet with the damping on the half-step velocity is, per contact,
+    u' = (1 - 2 eta dt) u - w^2 dt x, x' = x + dt u': stable while w^2 dt^2 + 4 eta dt <= 4.
+    With w^2 t_c^2 = pi^2 + ln^2 r_c and eta t_c = -ln r_c (the small-small pair, whose
+    reduced mass sets t_c) that is dt / t_c <= 2 / (sqrt(pi^2 + 2 ln^2 r_c) + |ln r_c|).
+    ``mass_factor`` f scales w^2 and eta (f = 1/2: a small particle on a fixed one; f > 1:
+    the stiffer collective modes of a dense packing): dt / t_c <= 2 / (f L + sqrt(f^2 L^2 + f A)).
+    """
+    L = -math.log(r_c)
+    A = math.pi ** 2 + L * L
+    f = float(mass_factor)
+    return 2.0 / (f * L + math.sqrt(f * f * L * L + f * A))
+
+
 def collision(args):
-    """Head-on binary collisions (normal model, no gravity): effective restitution and overlap."""
+    """Head-on binary collisions (normal model, no gravity): effective restitution and overlap,
+    averaged over ``PHASES`` contact-onset phases (where in a step the contact starts)."""
     import numpy as np
 
     import dem
@@ -75,32 +94,43 @@ def collision(args):
     c = dem.Contact(model="normal", r_c=law.r_c, t_c=law.t_c, mu=law.mu)
     pairs = {"small-small": (1.0, 1.0, False), "small-large(2)": (1.0, 2.0, False),
              "small-fixed": (1.0, 1.0, True)}
-    fractions = [0.02, 0.04, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.637, 0.65, 0.7, 0.8, 1.0]
+    fractions = [0.02, 0.04, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.45, 0.5, 0.6, 0.7, 0.8, 1.0]
+    phases = 8
     rows = []
     for name, (d1, d2, fixed) in pairs.items():
         for v in (1.0, 5.0):
             for x in fractions:
                 dt = x * c.t_c
-                gap = 0.3 * v * dt + 1e-3          # start just apart, contact within a step or so
-                x2 = 0.5 * (d1 + d2) + gap
-                pos = [[0.0, 0.0, 0.0], [x2, 0.0, 0.0]]
-                vel = [[v, 0.0, 0.0], [0.0, 0.0, 0.0]] if fixed else [[0.5 * v, 0, 0], [-0.5 * v, 0, 0]]
-                t_end = gap / v + 4.0 * c.t_c * math.sqrt(max(d1, d2) ** 3) + 4 * dt
                 row = {"pair": name, "v": v, "dt_over_tc": x}
-                try:
-                    traj = dem.simulate_particles(pos, vel, [d1, d2], contact=c, t_end=t_end, dt=dt,
-                                                  every=1, fixed=[False, fixed])
+                e, ov, errors = [], [], []
+                for k in range(phases):
+                    gap = (k + 0.5) / phases * v * dt + 1e-9   # contact starts k/phases into a step
+                    x2 = 0.5 * (d1 + d2) + gap
+                    pos = [[0.0, 0.0, 0.0], [x2, 0.0, 0.0]]
+                    vel = [[v, 0.0, 0.0], [0.0, 0.0, 0.0]] if fixed else [[0.5 * v, 0, 0], [-0.5 * v, 0, 0]]
+                    t_end = gap / v + 4.0 * c.t_c * math.sqrt(max(d1, d2) ** 3) + 4 * dt
+                    try:
+                        traj = dem.simulate_particles(pos, vel, [d1, d2], contact=c, t_end=t_end, dt=dt,
+                                                      every=1, fixed=[False, fixed])
+                    except dem.DemError as err:
+                        errors.append(f"{type(err).__name__}: {str(err)[:160]}")
+                        continue
                     p, u = traj.positions, traj.velocities
                     sep = p[:, 1, 0] - p[:, 0, 0]
-                    ov = np.max(0.5 * (d1 + d2) - sep) / min(d1, d2)
-                    v_after = u[-1, 1, 0] - u[-1, 0, 0]
-                    row.update(status="ok", restitution=float(v_after / v), max_overlap=float(ov),
-                               apart=bool(sep[-1] > 0.5 * (d1 + d2)))
-                except dem.DemError as err:
-                    row.update(status=type(err).__name__, message=str(err)[:300])
+                    ov.append(float(np.max(0.5 * (d1 + d2) - sep) / min(d1, d2)))
+                    e.append(float((u[-1, 1, 0] - u[-1, 0, 0]) / v))
+                row.update(n_ok=len(e), n_error=len(errors), error=errors[0] if errors else "",
+                           restitution=float(np.mean(e)) if e else None,
+                           restitution_range=[float(min(e)), float(max(e))] if e else None,
+                           max_overlap=float(max(ov)) if ov else None)
                 rows.append(row)
-                print(row)
-    _write(os.path.join(OUT, "collision.json"), {"r_c": c.r_c, "t_c": c.t_c, "rows": rows})
+                print({k: (round(v_, 3) if isinstance(v_, float) else v_) for k, v_ in row.items() if k != "error"},
+                      row["error"][:90])
+    _write(os.path.join(OUT, "collision.json"), {
+        "r_c": c.r_c, "t_c": c.t_c, "phases": phases, "rows": rows,
+        "pair_limit": {"small-small": pair_limit(c.r_c), "small-fixed": pair_limit(c.r_c, 0.5),
+                       "small-large(2)": pair_limit(c.r_c, 0.5 / (8.0 / 9.0)),
+                       "dense, f = 2": pair_limit(c.r_c, 2.0), "dense, f = 3": pair_limit(c.r_c, 3.0)}})
 
 
 # ----------------------------------------------------------------------------- dt scan
@@ -156,6 +186,18 @@ def dt_scan(args):
             sim.step(int(round(args.settle / sim.dt)))
             steps_total += sim.step_count * sim.n_flow
             sim.save_checkpoint(ckpt)
+        if args.law == "caption":
+            # the as-run flowing state, switched to the caption's law (r_c 0.6, t_c 0.005, mu
+            # 0.5) and run for ``--adapt`` at dt = t_c / 50 before the scan
+            cap = os.path.join(OUT, "dt", f"flowing_seed{seed}_t{args.settle:g}_caption.h5")
+            base = base.replace(contact={"r_c": 0.6, "t_c": 0.005, "mu": 0.5}, time={"dt_over_tc": 0.02})
+            if not os.path.exists(cap):
+                sim = dem.Simulation.from_checkpoint(ckpt, scene=base, threads=1)
+                s0 = sim.step_count
+                sim.step(int(round(args.adapt / sim.dt)))
+                steps_total += (sim.step_count - s0) * sim.n_flow
+                sim.save_checkpoint(cap)
+            ckpt = cap
         for x in fractions:
             for start in ("flowing", "packing"):
                 if start == "packing" and seed >= args.packing_seeds:
@@ -186,7 +228,7 @@ def dt_scan(args):
                       msg[:160])
     cpu = time.process_time() - t0
     _write(os.path.join(OUT, f"dt_scan{args.tag}.json"), {
-        "scene": _scene_dt_base().to_dict(), "settle": args.settle, "t": args.t, "rows": rows,
+        "scene": base.to_dict(), "law": args.law, "settle": args.settle, "t": args.t, "rows": rows,
         "cpu_s": cpu, "particle_steps": steps_total})
 
 
@@ -269,6 +311,86 @@ def fit(args):
     _write(os.path.join(OUT, f"{args.name}.fit.json"), rec)
 
 
+def null(args):
+    """Size ratio 1: the species labels are physics-free, so any relabelling of the same
+    trajectory is an equally valid realisation. Fit P_s (zhat_f, the pipeline's window and
+    bounds) for ``--n`` random relabellings (the same permutation for every snapshot of the
+    window, as frozen labels): the spread of P_s that no segregation gives in this box."""
+    import numpy as np
+    import xarray as xr
+
+    import dem
+    from compare.bounds import scale
+    from compare.fit import fit_peclet
+    from compare.presets import get_preset
+
+    preset = get_preset("quick")
+    run_dir = os.path.join(OUT, args.name)
+    with open(os.path.join(OUT, f"{args.name}.fit.json")) as f:
+        rec = json.load(f)
+    e = rec["fits"][args.which]
+    (w0, w1), b, s_f = e["window"], e["bounds"]["b"], e["bounds"]["s_f"]
+    ds = dem.profiles(run_dir, width=preset.width, dz=preset.dz)
+    grid = ds.z.values
+    sel = ds.sel(t=slice(w0, w1))
+    vtot = sel["volume"].mean("t").values
+    snaps = dem.read_snapshots(run_dir, t_min=w0, t_max=w1)
+    s0 = snaps[0]
+    flow = np.flatnonzero(~s0.fixed)
+    labels = s0.small[flow].copy()
+    area = s0.box_length * s0.box_width
+    rng = np.random.default_rng(args.seed)
+    t0 = time.process_time()
+
+    def peclet(small_flow):
+        small = np.zeros(len(s0.diameters), bool)
+        small[flow] = small_flow
+        vs = np.mean([dem.coarse_grain(sn.positions, sn.diameters, small, area=area, z=grid,
+                                       width=preset.width, fixed=sn.fixed).volume_small.values
+                      for sn in snaps], axis=0)
+        phi = np.where(vtot > 1e-6, vs / np.where(vtot > 1e-6, vtot, 1.0), np.nan)
+        da = xr.DataArray(phi, dims="z", coords={"z": grid}, name="phi")
+        sc = scale(xr.Dataset({"phi": da}, attrs={"width": preset.width}), b, s_f)
+        return fit_peclet(sc.z.values, sc.phi.values, correlation_length=sc.attrs.get("correlation_length"),
+                          method="hac").peclet
+
+    observed = peclet(labels)
+    perms = [peclet(rng.permutation(labels)) for _ in range(args.n)]
+    perms = np.array(perms)
+    out = {"name": args.name, "which": args.which, "window": [w0, w1], "n_snapshots": len(snaps),
+           "observed": observed, "permuted": perms.tolist(),
+           "fraction_zero": float(np.mean(perms == 0.0)),
+           "quantiles": dict(zip(("q50", "q90", "q95", "q99"), np.quantile(perms, [0.5, 0.9, 0.95, 0.99]).tolist())),
+           "p_value": float(np.mean(perms >= observed)), "cpu_s": time.process_time() - t0}
+    print({k: v for k, v in out.items() if k != "permuted"})
+    _write(os.path.join(OUT, f"{args.name}.null.json"), out)
+
+
+def state(args):
+    """The flow's state over time from the snapshots: mass-weighted mean down-slope velocity,
+    kinetic energy per unit mass, the centres of mass, the 99th percentile height."""
+    import numpy as np
+
+    import dem
+
+    run = dem.open_run(os.path.join(OUT, args.name))
+    rows = []
+    for k in range(0, len(run), max(1, len(run) // args.rows)):
+        sn = run[k]
+        f = ~sn.fixed
+        m = sn.diameters[f] ** 3
+        v = sn.velocities[f]
+        z = sn.positions[f, 2]
+        rows.append({"t": float(sn.t), "vx": float(np.average(v[:, 0], weights=m)),
+                     "ke": float(0.5 * np.sum(m * np.sum(v * v, axis=1)) / m.sum()),
+                     "com_small": float(np.average(z[sn.small[f]], weights=m[sn.small[f]])),
+                     "com_large": float(np.average(z[sn.large[f]], weights=m[sn.large[f]])),
+                     "z99": float(np.quantile(z, 0.99)), "vmax": float(np.sqrt(np.max(np.sum(v * v, axis=1))))})
+    for r in rows:
+        print("  ".join(f"{k} {v:8.3f}" for k, v in r.items()))
+    _write(os.path.join(OUT, f"{args.name}.state.json"), {"name": args.name, "rows": rows})
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -280,11 +402,22 @@ def main(argv=None):
     p.add_argument("--settle", type=float, default=60.0)
     p.add_argument("--t", type=float, default=20.0)
     p.add_argument("--tag", default="", help="suffix of the output file dt_scanTAG.json")
+    p.add_argument("--law", choices=("as-run", "caption"), default="as-run",
+                   help="caption: switch the flowing state to r_c 0.6, t_c 0.005, mu 0.5 first")
+    p.add_argument("--adapt", type=float, default=10.0, help="caption: time run at t_c / 50 after the switch")
     p = sub.add_parser("run")
     p.add_argument("name", choices=sorted(SCENES))
     p.add_argument("--t-end", type=float)
     p = sub.add_parser("fit")
     p.add_argument("name", choices=sorted(SCENES))
+    p = sub.add_parser("null")
+    p.add_argument("name", choices=sorted(SCENES))
+    p.add_argument("--which", default="pipeline", help="the fit of NAME.fit.json whose window and bounds are used")
+    p.add_argument("--n", type=int, default=100)
+    p.add_argument("--seed", type=int, default=0)
+    p = sub.add_parser("state")
+    p.add_argument("name", choices=sorted(SCENES))
+    p.add_argument("--rows", type=int, default=25)
     sub.add_parser("list")
     args = ap.parse_args(argv)
     if args.cmd == "list":
@@ -294,7 +427,7 @@ def main(argv=None):
                   f"{s.particles.n_large} large, box {s.box.length:g} x {s.box.width:g}, mu {s.contact.mu:g}, "
                   f"r_c {s.contact.r_c:g}, t_end {s.time.t_end:g}")
         return
-    {"collision": collision, "dt": dt_scan, "run": run, "fit": fit}[args.cmd](args)
+    {"collision": collision, "dt": dt_scan, "run": run, "fit": fit, "null": null, "state": state}[args.cmd](args)
 
 
 if __name__ == "__main__":
