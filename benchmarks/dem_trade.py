@@ -474,6 +474,7 @@ def report(base: Base, out: Path, img_dir: Path):
         r["error"] = (r["peclet"] - pref) / pref if pref and np.isfinite(pref) else math.nan
         r["particle_steps"] = (r.get("steps") or math.nan) * (r.get("n_flowing") or math.nan)
         r["minutes"] = (r.get("elapsed_s") or math.nan) / 60.0
+        r["cpu_min"] = (r.get("cpu_s") or math.nan) / 60.0
         ts, te = r.get("steady_time", math.nan), r.get("t_end", math.nan)
         r["minutes_to_steady"] = r["minutes"] * ts / te if np.isfinite(ts) and te else math.nan
     load = _ledger_load(out)
@@ -521,38 +522,60 @@ def _plots(rows, comp, img_dir: Path, base: Base):
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import matplotlib.ticker  # noqa: F401
     import numpy as np
 
     img_dir.mkdir(parents=True, exist_ok=True)
     colors = {1.1: "tab:blue", 1.5: "tab:orange", 2.0: "tab:green"}
     markers = {"base": "*", "dt": "o", "tc": "s", "box": "D", "start": "^", "model": "v",
                "width": "x", "window": "+", "quick": "P", "candidate": "X"}
-    fig, ax = plt.subplots(figsize=(7.5, 4.6), dpi=100)
-    for r in rows:
-        x, y = r["minutes"], 100 * abs(r["error"]) if r["knob"] != "base" else 0.5
-        if not (np.isfinite(x) and np.isfinite(y)):
-            continue
-        hollow = not r.get("steady")
-        c = colors.get(round(r["size_ratio"], 1), "k")
-        m = markers.get(r["knob"], "o")
-        if m in ("x", "+"):
-            ax.scatter([x], [max(y, 0.5)], marker=m, s=45, color=c)
-        else:
-            ax.scatter([x], [max(y, 0.5)], marker=m, s=45, facecolors="none" if hollow else c, edgecolors=c)
-        if r["knob"] not in ("base", "width", "window"):
-            ax.annotate(f"{r['knob']} {r['setting']}", (x, max(y, 0.5)), fontsize=6, xytext=(3, 2),
-                        textcoords="offset points")
-    ax.set_xscale("log")
-    ax.set_yscale("log")
-    ax.axhline(10, color="grey", lw=0.8, ls="--")
-    ax.set_xlabel("wall time of the run [min, one core, shared 2-core machine]")
-    ax.set_ylabel("|P_s - P_s(base)| / P_s(base) [%]  (base: 0.5)")
-    ax.set_title(f"DEM speed-accuracy trade, base '{base.name}' (hollow: not steady)", fontsize=9)
+    ratios = sorted({round(r["size_ratio"], 6) for r in rows})
+    fig, axes = plt.subplots(2, len(ratios), figsize=(3.6 * len(ratios), 6.4), dpi=90, squeeze=False,
+                             sharey=True)
+    for col, ratio in enumerate(ratios):
+        for row_i, (xkey, xlab) in enumerate((("minutes", "wall"), ("cpu_min", "CPU"))):
+            ax = axes[row_i][col]
+            ref = next((r for r in rows if r["knob"] == "base" and round(r["size_ratio"], 6) == ratio), None)
+            if ref is not None and np.isfinite(ref["peclet"]) and ref["peclet"] > 0:
+                lo = 100 * (ref["peclet_ci_low"] / ref["peclet"] - 1)
+                hi = 100 * (ref["peclet_ci_high"] / ref["peclet"] - 1)
+                ax.axhspan(lo, hi, color="0.9", zorder=0, label="base 95%")
+            ax.axhspan(-10, 10, fill=False, ls="--", ec="0.5", lw=0.8, zorder=0)
+            for r in rows:
+                if round(r["size_ratio"], 6) != ratio:
+                    continue
+                x = r.get(xkey, math.nan)
+                y = 100 * r["error"] if r["knob"] != "base" else 0.0
+                if not (np.isfinite(x) and np.isfinite(y)):
+                    continue
+                lo, hi = (100 * (r[k] / r["ref_peclet"] - 1) for k in ("peclet_ci_low", "peclet_ci_high"))
+                m = markers.get(r["knob"], "o")
+                c = "k" if r["knob"] == "base" else ("tab:red" if r["knob"] in ("quick", "candidate") else "tab:blue")
+                face = "none" if not r.get("steady") else c
+                ax.errorbar([x], [y], yerr=[[max(0, y - lo)], [max(0, hi - y)]], fmt="none", ecolor=c,
+                            elinewidth=0.6, alpha=0.6)
+                if m in ("x", "+"):
+                    ax.scatter([x], [y], marker=m, s=40, color=c)
+                else:
+                    ax.scatter([x], [y], marker=m, s=40, facecolors=face, edgecolors=c)
+                if r["knob"] not in ("base", "width", "window"):
+                    ax.annotate(f"{r['knob']} {r['setting']}", (x, y), fontsize=5.5, xytext=(3, 2),
+                                textcoords="offset points")
+            ax.set_xscale("log")
+            ax.set_ylim(-50, 50)
+            ax.xaxis.set_major_formatter(matplotlib.ticker.FormatStrFormatter("%g"))
+            ax.xaxis.set_minor_formatter(matplotlib.ticker.FormatStrFormatter("%g"))
+            ax.set_xlabel(f"{xlab} time of the run [min, one core]", fontsize=8)
+            if col == 0:
+                ax.set_ylabel("P_s / P_s(base) - 1 [%]", fontsize=8)
+            ax.set_title(f"d_l/d_s = {ratio:g}", fontsize=8)
+            ax.tick_params(labelsize=7)
     for k, m in markers.items():
-        ax.scatter([], [], marker=m, color="k", label=k)
-    for r_, c in colors.items():
-        ax.scatter([], [], marker="o", color=c, label=f"d_l/d_s = {r_:g}")
-    ax.legend(fontsize=6, ncol=2, loc="lower right")
+        axes[0][-1].scatter([], [], marker=m, color="k", label=k)
+    axes[0][-1].legend(fontsize=5.5, ncol=2, loc="best")
+    fig.suptitle(f"DEM speed-accuracy trade, base '{base.name}': error of P_s against cost (bars: the "
+                 "setting's 95% interval; grey: the base's; dashed: +-10%; hollow: not steady, fitted "
+                 "over the last quarter; axis clipped at +-50%)", fontsize=7.5)
     fig.tight_layout()
     fig.savefig(img_dir / "trade_error_vs_wall.png")
     plt.close(fig)
