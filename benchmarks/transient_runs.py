@@ -31,13 +31,15 @@ import time
 import numpy as np
 
 
-def scene_for(ratio, length, n_small, output_interval, t_c=None, dt_over_tc=None):
+def scene_for(ratio, length, n_small, output_interval, t_c=None, dt_over_tc=None, seed=0):
     from compare.presets import get_preset
 
     base = get_preset("quick").base
     sc = base.replace(particles={"size_ratio": float(ratio), "n_small": int(n_small)},
                       box={"length": float(length)},
                       time={"output_interval": float(output_interval), "checkpoint_interval": 50.0})
+    if seed:
+        sc = sc.replace(seed=int(seed))
     if t_c is not None:
         sc = sc.replace(contact={"t_c": float(t_c)})
     if dt_over_tc is not None:
@@ -73,7 +75,7 @@ def stage_prep(a):
     from dem.prepare import prepare_mixed
     from dem.snapshots import snapshot_path, write_snapshot
 
-    sc = scene_for(a.ratio, a.length, a.n_small, a.output_interval, a.t_c, a.dt_over_tc)
+    sc = scene_for(a.ratio, a.length, a.n_small, a.output_interval, a.t_c, a.dt_over_tc, a.seed)
     os.makedirs(os.path.join(a.out, "snapshots"), exist_ok=True)
     tic = time.perf_counter()
     prep = prepare_mixed(sc, max_time=a.prep_max, threads=1, progress=True, every=a.every,
@@ -86,6 +88,7 @@ def stage_prep(a):
     k = int(math.floor(sim.time / sc.time.output_interval + 1e-9))
     write_snapshot(snapshot_path(a.out, k), sim.snapshot())
     rec = {"ratio": a.ratio, "length": a.length, "n_small": a.n_small, "t_c": sc.contact.t_c,
+           "seed": sc.seed,
            "dt": sc.dt, "every": a.every, "correct_positions": not a.velocity_only,
            "steady_tol": a.steady_tol,
            "t_release": prep.t_release, "steady": prep.steady, "corrections": prep.corrections,
@@ -224,13 +227,36 @@ def diagnostics(ds, phi, fit, phi0, t_rel, st):
         if m.any():
             print(f"  t - t_release in [{lo}, {hi:g}): rms residual {np.sqrt(np.mean((fit.phi.values[m] - fit.model.values[m]) ** 2)):.3f}, "
                   f"mean zcom data - model {np.mean(cd[m] - cm[m]):+.4f}")
+    # eq. (6) conserves the zhat-mean of phi; the data's (eq. 10's phi0 per profile) is not
+    from compare.fit_transient import _mean
+
+    mz = _mean(z, phi.values)
+    out["phi0_series"] = {"t": tb.tolist(), "phi0": mz.tolist()}
+    print(f"zhat-mean of phi (eq. 10): first profile {mz[0]:.3f}, first 5 {mz[:5].mean():.3f}, "
+          f"last quarter {mz[-max(1, mz.size // 4):].mean():.3f}, all {mz.mean():.3f}")
+    try:
+        f1 = fit_transient(phi, phi_initial=float(mz[0]), t_initial=t_rel, refuse=False)
+        out["transient_from_first_mean"] = {
+            "phi_initial": float(mz[0]), "S_r": f1.S_r, "ci95_S_r": list(f1.ci95_S_r),
+            "D_r": f1.D_r, "ci95_D_r": list(f1.ci95_D_r), "peclet": f1.peclet,
+            "ci95_peclet": list(f1.ci95_peclet), "sigma": f1.noise["sigma"]}
+        print(f"from phi_initial = {mz[0]:.3f} (the first profile's mean) instead:\n" + f1.summary()
+              + f"\n  residual sd {f1.noise['sigma']:.3g}")
+    except ValueError as err:
+        print("from the first profile's mean:", err)
     # the transient part alone
     if st.steady:
         early = phi.sel(t=slice(None, st.t_steady))
         if early.sizes["t"] >= 3:
             try:
-                fe = fit_transient(early, phi_initial=phi0, t_initial=t_rel, refuse=False)
-                out["transient_before_steady"] = {
+                refused = None
+                try:
+                    fe = fit_transient(early, phi_initial=phi0, t_initial=t_rel)
+                except ValueError as err:
+                    refused = str(err)
+                    print("transient part only, refused:", err)
+                    fe = fit_transient(early, phi_initial=phi0, t_initial=t_rel, refuse=False)
+                out["transient_before_steady"] = {"refused": refused,
                     "t_max": float(st.t_steady - t_rel), "n_profiles": int(early.sizes["t"]),
                     "S_r": fe.S_r, "ci95_S_r": list(fe.ci95_S_r), "D_r": fe.D_r,
                     "ci95_D_r": list(fe.ci95_D_r), "peclet": fe.peclet,
@@ -259,6 +285,7 @@ def main():
     ap.add_argument("stage", choices=("prep", "free", "analyse"))
     ap.add_argument("--out", required=True)
     ap.add_argument("--ratio", type=float, default=2.0)
+    ap.add_argument("--seed", type=int, default=0, help="scene seed (base and packing)")
     ap.add_argument("--length", type=float, default=20.0)
     ap.add_argument("--n-small", type=int, default=540)
     ap.add_argument("--output-interval", type=float, default=2.0)
