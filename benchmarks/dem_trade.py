@@ -132,7 +132,9 @@ REDUCED_SCENE = {
 
 #: Candidate ``quick`` settings: the reduced base with several cheap knobs turned at once.
 CANDIDATES = {
-    "dt25-tc0.05-seg": {"time.dt_over_tc": 0.04, "contact.t_c": 0.05, "start.kind": "segregated"},
+    # dt = t_c/25 from another packing (seed 1): a second realisation of the cheapest knob that
+    # the first realisations could not tell from the base (docs/trade.md)
+    "dt25-seed1": {"time.dt_over_tc": 0.04, "seed": 1},
 }
 
 
@@ -173,6 +175,12 @@ def _base_smoke():
          Setting("window", "2", analysis={"window_length": 2.0}, dem=False))
     return Base("smoke", "paper", scene, "machinery check only", s)
 
+
+#: Settings whose realisations are pooled in the report: label -> {(knob, setting), ...}.
+POOLS = {
+    "base (seeds 0, 1)": {("base", "reduced"), ("seed", "1")},
+    "dt t_c/25 (seeds 0, 1)": {("dt", "t_c/25"), ("candidate", "dt25-seed1")},
+}
 
 BASES = {"paper": _base_paper, "reduced": _base_reduced, "smoke": _base_smoke}
 
@@ -466,10 +474,14 @@ def report(base: Base, out: Path, img_dir: Path):
         rows += _rows_of(out, s) if s.dem else (_reanalyse(base, out, s, base_rows) if base_rows else [])
     if not rows:
         raise SystemExit(f"report: no results under {out}")
-    ref = {round(r["size_ratio"], 6): r for r in base_rows}
+    # the reference: the mean P_s of the base's realisations (the base and the `seed` settings)
+    ref = {}
     for r in rows:
-        b = ref.get(round(r["size_ratio"], 6))
-        pref = b["peclet"] if b else math.nan
+        if r["knob"] in ("base", "seed") and np.isfinite(r["peclet"]):
+            ref.setdefault(round(r["size_ratio"], 6), []).append(r["peclet"])
+    ref = {k: float(np.mean(v)) for k, v in ref.items()}
+    for r in rows:
+        pref = ref.get(round(r["size_ratio"], 6), math.nan)
         r["ref_peclet"] = pref
         r["error"] = (r["peclet"] - pref) / pref if pref and np.isfinite(pref) else math.nan
         r["particle_steps"] = (r.get("steps") or math.nan) * (r.get("n_flowing") or math.nan)
@@ -503,12 +515,24 @@ def report(base: Base, out: Path, img_dir: Path):
 
     for r in rows:
         ps = f"{fmt(r['peclet'])} [{fmt(r['peclet_ci_low'])}, {fmt(r['peclet_ci_high'])}]"
-        err = "ref" if r["knob"] == "base" else fmt(100 * r["error"], "{:+.0f} %")
+        err = fmt(100 * r["error"], "{:+.0f} %")
         st = fmt(r.get("steady_time"), "{:.0f}") if r.get("steady") else "not by " + fmt(r.get("t_end"), "{:.0f}")
         cpu = r.get("cpu_s")
         mins = f"{fmt(r['minutes'], '{:.1f}')} ({fmt((cpu or math.nan) / 60, '{:.1f}')})"
         md.append(f"| {r['knob']} | {r['setting']} | {r['size_ratio']:g} | {ps} | {err} | {st} | {r['status']} | "
                   f"{fmt(r['particle_steps'], '{:.2g}')} | {mins} | {fmt(r['load_mean'], '{:.1f}')} |")
+    md += ["", "Pooled realisations (mean P_s of the settings named; error against the reference, "
+           "the mean of the base's realisations):", "",
+           "| pool | d_l/d_s | P_s of each | mean | error |", "|---|---|---|---|---|"]
+    for label, members in POOLS.items():
+        for ratio in sorted(ref):
+            vals = [r["peclet"] for r in rows if (r["knob"], r["setting"]) in members
+                    and round(r["size_ratio"], 6) == ratio and np.isfinite(r["peclet"])]
+            if len(vals) < 2:
+                continue
+            m = float(np.mean(vals))
+            md.append(f"| {label} | {ratio:g} | {', '.join(fmt(v) for v in vals)} | {fmt(m)} | "
+                      f"{fmt(100 * (m / ref[ratio] - 1), '{:+.0f} %')} |")
     md += ["", "Compaction, (max - min) / median of the centre of mass of all flowing particles after t = 100:", ""]
     md += [f"- {k[1]} at {k[2]:g}: {fmt(v[0] * 100, '{:.1f}')} %" for k, v in comp.items()]
     (out / "trade.md").write_text("\n".join(md) + "\n")
@@ -527,7 +551,7 @@ def _plots(rows, comp, img_dir: Path, base: Base):
 
     img_dir.mkdir(parents=True, exist_ok=True)
     colors = {1.1: "tab:blue", 1.5: "tab:orange", 2.0: "tab:green"}
-    markers = {"base": "*", "dt": "o", "tc": "s", "box": "D", "start": "^", "model": "v",
+    markers = {"base": "*", "seed": "*", "dt": "o", "tc": "s", "box": "D", "start": "^", "model": "v",
                "width": "x", "window": "+", "quick": "P", "candidate": "X"}
     ratios = sorted({round(r["size_ratio"], 6) for r in rows})
     fig, axes = plt.subplots(2, len(ratios), figsize=(3.6 * len(ratios), 6.4), dpi=90, squeeze=False,
@@ -537,20 +561,20 @@ def _plots(rows, comp, img_dir: Path, base: Base):
             ax = axes[row_i][col]
             ref = next((r for r in rows if r["knob"] == "base" and round(r["size_ratio"], 6) == ratio), None)
             if ref is not None and np.isfinite(ref["peclet"]) and ref["peclet"] > 0:
-                lo = 100 * (ref["peclet_ci_low"] / ref["peclet"] - 1)
-                hi = 100 * (ref["peclet_ci_high"] / ref["peclet"] - 1)
+                lo = 100 * (ref["peclet_ci_low"] / ref["ref_peclet"] - 1)
+                hi = 100 * (ref["peclet_ci_high"] / ref["ref_peclet"] - 1)
                 ax.axhspan(lo, hi, color="0.9", zorder=0, label="base 95%")
             ax.axhspan(-10, 10, fill=False, ls="--", ec="0.5", lw=0.8, zorder=0)
             for r in rows:
                 if round(r["size_ratio"], 6) != ratio:
                     continue
                 x = r.get(xkey, math.nan)
-                y = 100 * r["error"] if r["knob"] != "base" else 0.0
+                y = 100 * r["error"]
                 if not (np.isfinite(x) and np.isfinite(y)):
                     continue
                 lo, hi = (100 * (r[k] / r["ref_peclet"] - 1) for k in ("peclet_ci_low", "peclet_ci_high"))
                 m = markers.get(r["knob"], "o")
-                c = "k" if r["knob"] == "base" else ("tab:red" if r["knob"] in ("quick", "candidate") else "tab:blue")
+                c = "k" if r["knob"] in ("base", "seed") else ("tab:red" if r["knob"] in ("quick", "candidate") else "tab:blue")
                 face = "none" if not r.get("steady") else c
                 ax.errorbar([x], [y], yerr=[[max(0, y - lo)], [max(0, hi - y)]], fmt="none", ecolor=c,
                             elinewidth=0.6, alpha=0.6)
@@ -558,7 +582,7 @@ def _plots(rows, comp, img_dir: Path, base: Base):
                     ax.scatter([x], [y], marker=m, s=40, color=c)
                 else:
                     ax.scatter([x], [y], marker=m, s=40, facecolors=face, edgecolors=c)
-                if r["knob"] not in ("base", "width", "window"):
+                if r["knob"] not in ("width", "window"):
                     ax.annotate(f"{r['knob']} {r['setting']}", (x, y), fontsize=5.5, xytext=(3, 2),
                                 textcoords="offset points")
             ax.set_xscale("log")
@@ -573,8 +597,8 @@ def _plots(rows, comp, img_dir: Path, base: Base):
     for k, m in markers.items():
         axes[0][-1].scatter([], [], marker=m, color="k", label=k)
     axes[0][-1].legend(fontsize=5.5, ncol=2, loc="best")
-    fig.suptitle(f"DEM speed-accuracy trade, base '{base.name}': error of P_s against cost (bars: the "
-                 "setting's 95% interval; grey: the base's; dashed: +-10%; hollow: not steady, fitted "
+    fig.suptitle(f"DEM speed-accuracy trade, base '{base.name}': error of P_s against cost (0: the mean of the "
+                 "base's two realisations, black stars; bars: each setting's 95% interval; grey: the base run's; dashed: +-10%; hollow: not steady, fitted "
                  "over the last quarter; axis clipped at +-50%)", fontsize=7.5)
     fig.tight_layout()
     fig.savefig(img_dir / "trade_error_vs_wall.png")
