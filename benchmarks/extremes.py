@@ -186,11 +186,15 @@ def dt_scan(args):
             sim.step(int(round(args.settle / sim.dt)))
             steps_total += sim.step_count * sim.n_flow
             sim.save_checkpoint(ckpt)
+        if args.gammat is not None:
+            base = base.replace(contact={"gammat_over_gamman": args.gammat})
         if args.law == "caption":
             # the as-run flowing state, switched to the caption's law (r_c 0.6, t_c 0.005, mu
             # 0.5) and run for ``--adapt`` at dt = t_c / 50 before the scan
             cap = os.path.join(OUT, "dt", f"flowing_seed{seed}_t{args.settle:g}_caption.h5")
             base = base.replace(contact={"r_c": 0.6, "t_c": 0.005, "mu": 0.5}, time={"dt_over_tc": 0.02})
+            if args.gammat is not None:
+                cap = cap.replace(".h5", f"_gammat{args.gammat:g}.h5")
             if not os.path.exists(cap):
                 sim = dem.Simulation.from_checkpoint(ckpt, scene=base, threads=1)
                 s0 = sim.step_count
@@ -405,6 +409,7 @@ def main(argv=None):
     p.add_argument("--law", choices=("as-run", "caption"), default="as-run",
                    help="caption: switch the flowing state to r_c 0.6, t_c 0.005, mu 0.5 first")
     p.add_argument("--adapt", type=float, default=10.0, help="caption: time run at t_c / 50 after the switch")
+    p.add_argument("--gammat", type=float, help="contact.gammat_over_gamman for the scan (default: the law's, 1)")
     p = sub.add_parser("run")
     p.add_argument("name", choices=sorted(SCENES))
     p.add_argument("--t-end", type=float)
