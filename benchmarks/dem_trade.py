@@ -26,7 +26,8 @@ Two bases, the same code:
 Knobs (``KNOBS``): ``dt`` (dt/t_c 1/25, 1/10; base 1/50), ``tc`` (t_c; the two of
 0.005, 0.02, 0.05 that are not the base's), ``box`` (length at the same depth),
 ``start`` (segregated; the paper base also mixed), ``model`` (normal,
-tangential-dissipation; base friction), and two analysis-only knobs re-analysed from the
+tangential-dissipation; base friction), ``seed`` (the base again from another random
+packing and base: the run-to-run spread that the block intervals do not see), and two analysis-only knobs re-analysed from the
 base runs without new DEM: ``width`` (coarse-graining 0.25, 1.0; base 0.5) and ``window``
 (averaging over [t_s, t_s + L] from the base run's steady time t_s instead of [t_s, t_end]).
 Extra rows: ``quick`` (the ``quick`` preset as it stands, the three ratios) and candidate
@@ -131,7 +132,9 @@ REDUCED_SCENE = {
 
 #: Candidate ``quick`` settings: the reduced base with several cheap knobs turned at once.
 CANDIDATES = {
-    "dt25-tc0.05-seg": {"time.dt_over_tc": 0.04, "contact.t_c": 0.05, "start.kind": "segregated"},
+    # dt = t_c/25 from another packing (seed 1): a second realisation of the cheapest knob that
+    # the first realisations could not tell from the base (docs/trade.md)
+    "dt25-seed1": {"time.dt_over_tc": 0.04, "seed": 1},
 }
 
 
@@ -142,6 +145,7 @@ def _base_reduced():
         Setting("dt", "t_c/10", {"time.dt_over_tc": 0.1}),
         Setting("tc", "0.05", {"contact.t_c": 0.05}),
         Setting("quick", "preset", {}, preset="quick"),
+        Setting("seed", "1", {"seed": 1}),
         Setting("start", "segregated", {"start.kind": "segregated"}),
         Setting("model", "normal", {"contact.model": "normal"}),
         Setting("model", "tangential-dissipation", {"contact.model": "tangential-dissipation"}),
@@ -172,6 +176,12 @@ def _base_smoke():
     return Base("smoke", "paper", scene, "machinery check only", s)
 
 
+#: Settings whose realisations are pooled in the report: label -> {(knob, setting), ...}.
+POOLS = {
+    "base (seeds 0, 1)": {("base", "reduced"), ("seed", "1")},
+    "dt t_c/25 (seeds 0, 1)": {("dt", "t_c/25"), ("candidate", "dt25-seed1")},
+}
+
 BASES = {"paper": _base_paper, "reduced": _base_reduced, "smoke": _base_smoke}
 
 
@@ -191,6 +201,9 @@ def sweep_table(base: Base, setting: Setting) -> dict:
         preset = base.preset
     nested = {}
     for k, v in scene.items():
+        if "." not in k:  # seed
+            nested[k] = v
+            continue
         sec, key = k.split(".", 1)
         nested.setdefault(sec, {})[key] = v
     out = {"preset": preset, "mode": "grid", "out": setting.name,
@@ -461,14 +474,19 @@ def report(base: Base, out: Path, img_dir: Path):
         rows += _rows_of(out, s) if s.dem else (_reanalyse(base, out, s, base_rows) if base_rows else [])
     if not rows:
         raise SystemExit(f"report: no results under {out}")
-    ref = {round(r["size_ratio"], 6): r for r in base_rows}
+    # the reference: the mean P_s of the base's realisations (the base and the `seed` settings)
+    ref = {}
     for r in rows:
-        b = ref.get(round(r["size_ratio"], 6))
-        pref = b["peclet"] if b else math.nan
+        if r["knob"] in ("base", "seed") and np.isfinite(r["peclet"]):
+            ref.setdefault(round(r["size_ratio"], 6), []).append(r["peclet"])
+    ref = {k: float(np.mean(v)) for k, v in ref.items()}
+    for r in rows:
+        pref = ref.get(round(r["size_ratio"], 6), math.nan)
         r["ref_peclet"] = pref
         r["error"] = (r["peclet"] - pref) / pref if pref and np.isfinite(pref) else math.nan
         r["particle_steps"] = (r.get("steps") or math.nan) * (r.get("n_flowing") or math.nan)
         r["minutes"] = (r.get("elapsed_s") or math.nan) / 60.0
+        r["cpu_min"] = (r.get("cpu_s") or math.nan) / 60.0
         ts, te = r.get("steady_time", math.nan), r.get("t_end", math.nan)
         r["minutes_to_steady"] = r["minutes"] * ts / te if np.isfinite(ts) and te else math.nan
     load = _ledger_load(out)
@@ -497,12 +515,24 @@ def report(base: Base, out: Path, img_dir: Path):
 
     for r in rows:
         ps = f"{fmt(r['peclet'])} [{fmt(r['peclet_ci_low'])}, {fmt(r['peclet_ci_high'])}]"
-        err = "ref" if r["knob"] == "base" else fmt(100 * r["error"], "{:+.0f} %")
+        err = fmt(100 * r["error"], "{:+.0f} %")
         st = fmt(r.get("steady_time"), "{:.0f}") if r.get("steady") else "not by " + fmt(r.get("t_end"), "{:.0f}")
         cpu = r.get("cpu_s")
         mins = f"{fmt(r['minutes'], '{:.1f}')} ({fmt((cpu or math.nan) / 60, '{:.1f}')})"
         md.append(f"| {r['knob']} | {r['setting']} | {r['size_ratio']:g} | {ps} | {err} | {st} | {r['status']} | "
                   f"{fmt(r['particle_steps'], '{:.2g}')} | {mins} | {fmt(r['load_mean'], '{:.1f}')} |")
+    md += ["", "Pooled realisations (mean P_s of the settings named; error against the reference, "
+           "the mean of the base's realisations):", "",
+           "| pool | d_l/d_s | P_s of each | mean | error |", "|---|---|---|---|---|"]
+    for label, members in POOLS.items():
+        for ratio in sorted(ref):
+            vals = [r["peclet"] for r in rows if (r["knob"], r["setting"]) in members
+                    and round(r["size_ratio"], 6) == ratio and np.isfinite(r["peclet"])]
+            if len(vals) < 2:
+                continue
+            m = float(np.mean(vals))
+            md.append(f"| {label} | {ratio:g} | {', '.join(fmt(v) for v in vals)} | {fmt(m)} | "
+                      f"{fmt(100 * (m / ref[ratio] - 1), '{:+.0f} %')} |")
     md += ["", "Compaction, (max - min) / median of the centre of mass of all flowing particles after t = 100:", ""]
     md += [f"- {k[1]} at {k[2]:g}: {fmt(v[0] * 100, '{:.1f}')} %" for k, v in comp.items()]
     (out / "trade.md").write_text("\n".join(md) + "\n")
@@ -516,38 +546,60 @@ def _plots(rows, comp, img_dir: Path, base: Base):
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import matplotlib.ticker  # noqa: F401
     import numpy as np
 
     img_dir.mkdir(parents=True, exist_ok=True)
     colors = {1.1: "tab:blue", 1.5: "tab:orange", 2.0: "tab:green"}
-    markers = {"base": "*", "dt": "o", "tc": "s", "box": "D", "start": "^", "model": "v",
+    markers = {"base": "*", "seed": "*", "dt": "o", "tc": "s", "box": "D", "start": "^", "model": "v",
                "width": "x", "window": "+", "quick": "P", "candidate": "X"}
-    fig, ax = plt.subplots(figsize=(7.5, 4.6), dpi=100)
-    for r in rows:
-        x, y = r["minutes"], 100 * abs(r["error"]) if r["knob"] != "base" else 0.5
-        if not (np.isfinite(x) and np.isfinite(y)):
-            continue
-        hollow = not r.get("steady")
-        c = colors.get(round(r["size_ratio"], 1), "k")
-        m = markers.get(r["knob"], "o")
-        if m in ("x", "+"):
-            ax.scatter([x], [max(y, 0.5)], marker=m, s=45, color=c)
-        else:
-            ax.scatter([x], [max(y, 0.5)], marker=m, s=45, facecolors="none" if hollow else c, edgecolors=c)
-        if r["knob"] not in ("base", "width", "window"):
-            ax.annotate(f"{r['knob']} {r['setting']}", (x, max(y, 0.5)), fontsize=6, xytext=(3, 2),
-                        textcoords="offset points")
-    ax.set_xscale("log")
-    ax.set_yscale("log")
-    ax.axhline(10, color="grey", lw=0.8, ls="--")
-    ax.set_xlabel("wall time of the run [min, one core, shared 2-core machine]")
-    ax.set_ylabel("|P_s - P_s(base)| / P_s(base) [%]  (base: 0.5)")
-    ax.set_title(f"DEM speed-accuracy trade, base '{base.name}' (hollow: not steady)", fontsize=9)
+    ratios = sorted({round(r["size_ratio"], 6) for r in rows})
+    fig, axes = plt.subplots(2, len(ratios), figsize=(3.6 * len(ratios), 6.4), dpi=90, squeeze=False,
+                             sharey=True)
+    for col, ratio in enumerate(ratios):
+        for row_i, (xkey, xlab) in enumerate((("minutes", "wall"), ("cpu_min", "CPU"))):
+            ax = axes[row_i][col]
+            ref = next((r for r in rows if r["knob"] == "base" and round(r["size_ratio"], 6) == ratio), None)
+            if ref is not None and np.isfinite(ref["peclet"]) and ref["peclet"] > 0:
+                lo = 100 * (ref["peclet_ci_low"] / ref["ref_peclet"] - 1)
+                hi = 100 * (ref["peclet_ci_high"] / ref["ref_peclet"] - 1)
+                ax.axhspan(lo, hi, color="0.9", zorder=0, label="base 95%")
+            ax.axhspan(-10, 10, fill=False, ls="--", ec="0.5", lw=0.8, zorder=0)
+            for r in rows:
+                if round(r["size_ratio"], 6) != ratio:
+                    continue
+                x = r.get(xkey, math.nan)
+                y = 100 * r["error"]
+                if not (np.isfinite(x) and np.isfinite(y)):
+                    continue
+                lo, hi = (100 * (r[k] / r["ref_peclet"] - 1) for k in ("peclet_ci_low", "peclet_ci_high"))
+                m = markers.get(r["knob"], "o")
+                c = "k" if r["knob"] in ("base", "seed") else ("tab:red" if r["knob"] in ("quick", "candidate") else "tab:blue")
+                face = "none" if not r.get("steady") else c
+                ax.errorbar([x], [y], yerr=[[max(0, y - lo)], [max(0, hi - y)]], fmt="none", ecolor=c,
+                            elinewidth=0.6, alpha=0.6)
+                if m in ("x", "+"):
+                    ax.scatter([x], [y], marker=m, s=40, color=c)
+                else:
+                    ax.scatter([x], [y], marker=m, s=40, facecolors=face, edgecolors=c)
+                if r["knob"] not in ("width", "window"):
+                    ax.annotate(f"{r['knob']} {r['setting']}", (x, y), fontsize=5.5, xytext=(3, 2),
+                                textcoords="offset points")
+            ax.set_xscale("log")
+            ax.set_ylim(-50, 50)
+            ax.xaxis.set_major_formatter(matplotlib.ticker.FormatStrFormatter("%g"))
+            ax.xaxis.set_minor_formatter(matplotlib.ticker.FormatStrFormatter("%g"))
+            ax.set_xlabel(f"{xlab} time of the run [min, one core]", fontsize=8)
+            if col == 0:
+                ax.set_ylabel("P_s / P_s(base) - 1 [%]", fontsize=8)
+            ax.set_title(f"d_l/d_s = {ratio:g}", fontsize=8)
+            ax.tick_params(labelsize=7)
     for k, m in markers.items():
-        ax.scatter([], [], marker=m, color="k", label=k)
-    for r_, c in colors.items():
-        ax.scatter([], [], marker="o", color=c, label=f"d_l/d_s = {r_:g}")
-    ax.legend(fontsize=6, ncol=2, loc="lower right")
+        axes[0][-1].scatter([], [], marker=m, color="k", label=k)
+    axes[0][-1].legend(fontsize=5.5, ncol=2, loc="best")
+    fig.suptitle(f"DEM speed-accuracy trade, base '{base.name}': error of P_s against cost (0: the mean of the "
+                 "base's two realisations, black stars; bars: each setting's 95% interval; grey: the base run's; dashed: +-10%; hollow: not steady, fitted "
+                 "over the last quarter; axis clipped at +-50%)", fontsize=7.5)
     fig.tight_layout()
     fig.savefig(img_dir / "trade_error_vs_wall.png")
     plt.close(fig)
