@@ -234,23 +234,36 @@ class Engine:
         m_red = 0.5 * m_min
         w2 = kn / m_red - (gn / (2 * m_red)) ** 2
         tc = math.pi / math.sqrt(w2) if w2 > 0 else float("inf")
+        # what to change: dt when it is coarse for the contact law; otherwise the impact itself
+        # (dt already fine: the contacts are too soft for the speeds of this flow)
+        coarse = self.dt > tc / 25
         if st == K.OVERLAP:
             i, j = int(info[1]), int(info[2])
             partner = "the wall" if j < 0 else f"particle {j}"
+            speed = float(np.linalg.norm(self.vel[i]))
+            what = (f"the time step dt = {self.dt:.4g} (t_c / {tc / self.dt:.3g}) is too large for k_n = "
+                    f"{kn:.5g} (shortest contact t_c = {tc:.4g}); a safe dt is t_c / 50 = {tc / 50:.4g} "
+                    "(time.dt_over_tc <= 0.02)" if coarse else
+                    f"dt = t_c / {tc / self.dt:.3g} already resolves the contact (t_c = {tc:.4g}), so the "
+                    f"contacts are too soft for this impact (particle {i} moves at {speed:.3g} sqrt(g d_s)): "
+                    "stiffer contacts (smaller contact.t_c), a slower flow (box.inclination, start), or a "
+                    "larger numerics.max_overlap")
             raise TimeStepTooLarge(
                 f"at t = {t:.6g} (step {self.step_count}) particle {i} overlaps {partner} by "
                 f"{info[3]:.4g} d_s ({info[0]:.3g} of the smaller diameter, limit "
-                f"numerics.max_overlap = {self.params[K.P_MAXOV]:g}): the time step dt = {self.dt:.4g} is "
-                f"too large for k_n = {kn:.5g} (shortest contact t_c = {tc:.4g}); a safe dt is "
-                f"t_c / 50 = {tc / 50:.4g} (time.dt_over_tc <= 0.02)")
+                f"numerics.max_overlap = {self.params[K.P_MAXOV]:g}): {what}")
         if st == K.TOO_FAST:
             worst = float(np.max(self.ovr)) if self.n_flow else 0.0
+            what = (f"dt = {self.dt:.4g} (t_c / {tc / self.dt:.3g}) is too large for k_n = {kn:.5g} or the "
+                    f"flow too fast; a safe dt is t_c / 50 = {tc / 50:.4g} (time.dt_over_tc <= 0.02), or raise "
+                    "numerics.skin" if coarse else
+                    f"dt = t_c / {tc / self.dt:.3g} already resolves the contact, so the flow is too fast "
+                    f"({info[0] / self.dt:.3g} sqrt(g d_s)): raise numerics.skin, or slow the flow "
+                    "(box.inclination, contact.mu)")
             raise TimeStepTooLarge(
                 f"at t = {t:.6g} particle {int(info[1])} would move {info[0]:.4g} d_s in one step, more "
                 f"than half the skin ({0.5 * self.params[K.P_SKIN]:g}; largest overlap now {worst:.3g} of "
-                f"the smaller diameter): dt = {self.dt:.4g} is too large for k_n = {kn:.5g} or the flow "
-                f"too fast; a safe dt is t_c / 50 = {tc / 50:.4g} (time.dt_over_tc <= 0.02), or raise "
-                "numerics.skin")
+                f"the smaller diameter): {what}")
         if st == K.NONFINITE:
             raise NonFiniteState(
                 f"at t = {t:.6g} particle {int(info[1])} has a non-finite position, velocity or force: "

@@ -146,6 +146,15 @@ def test_faults_are_named_errors(threads):
         sim.step(3000)
 
 
+def test_a_fast_impact_at_a_fine_dt_blames_the_flow_not_dt():
+    scene = dem.Scene.tiny(n_small=60)            # dt = t_c / 50 already
+    sim = dem.Simulation(scene)
+    sim.velocities[0] = (0.0, 0.0, -300.0)
+    with pytest.raises(dem.TimeStepTooLarge, match=r"already resolves the contact.*300 sqrt\(g d_s\)") as err:
+        sim.step(2000)
+    assert "safe dt" not in str(err.value)
+
+
 def test_a_full_neighbour_table_grows_without_changing_the_result():
     scene = dem.Scene.tiny(n_small=100)
     a = dem.Simulation(scene)
