@@ -51,6 +51,11 @@ def _engine_for_scene(scene: Scene, parts: ParticleSet, prime=True, threads=None
                   threads=threads)
 
 
+#: Coarser than this dt / t_c a Simulation warns: between here and the instability a chute runs
+#: silently too fast (measured in docs/extremes.md).
+COARSEST_TESTED_DT = 0.1
+
+
 class Simulation:
     """One scene's DEM in memory.
 
@@ -75,6 +80,14 @@ class Simulation:
             raise ValueError(f"scene: must be a dem.Scene, got {type(scene).__name__}")
         if threads is not None:
             set_threads(threads)
+        if scene.time.dt_over_tc > COARSEST_TESTED_DT:
+            import warnings
+
+            warnings.warn(
+                f"time.dt_over_tc = {scene.time.dt_over_tc:g} is coarser than t_c / 10, the coarsest "
+                "the trade study measured: a dense chute goes unstable (TimeStepTooLarge) from 0.21 "
+                "with the as-run law and 0.48 with the caption law, and just below that it runs "
+                "without an error but up to 83% faster (docs/extremes.md)", stacklevel=2)
         self.scene = scene
         self.parts = build(scene) if _parts is None else _parts
         self.species = self.parts.species

@@ -141,7 +141,8 @@ def test_faults_are_named_errors(threads):
     sim.velocities[3, 0] = np.nan
     with pytest.raises(dem.NonFiniteState, match="particle 3"):
         sim.step(1)
-    sim = dem.Simulation(scene.replace(time={"dt_over_tc": 0.9}), threads=threads)
+    with pytest.warns(UserWarning, match=r"coarser than t_c / 10"):
+        sim = dem.Simulation(scene.replace(time={"dt_over_tc": 0.9}), threads=threads)
     with pytest.raises(dem.TimeStepTooLarge, match=r"safe dt"):
         sim.step(3000)
 

@@ -53,6 +53,7 @@ def test_bad_scenes_are_refused_naming_the_field(text, field):
 
 def test_dt_too_large_raises_named_error():
     scene = dem.Scene.tiny(n_small=60, t_end=1.0).replace(time={"dt_over_tc": 0.9})
-    sim = dem.Simulation(scene)
+    with pytest.warns(UserWarning, match=r"coarser than t_c / 10"):   # the silent zone below instability
+        sim = dem.Simulation(scene)
     with pytest.raises(dem.TimeStepTooLarge, match=r"safe dt"):
         sim.step(3000)
