@@ -622,6 +622,36 @@ def _plots(rows, comp, img_dir: Path, base: Base):
         fig.savefig(img_dir / "trade_model_com.png")
         plt.close(fig)
 
+    # the two starts: gap between the large and small centres of mass against time
+    import dem
+
+    show = [r for r in rows if r["knob"] in ("base", "seed", "start") and r.get("run_dir")]
+    if any(r["knob"] == "start" for r in show):
+        ratios = sorted({round(r["size_ratio"], 6) for r in show})
+        fig, axes = plt.subplots(1, len(ratios), figsize=(3.2 * len(ratios), 3.0), dpi=100, squeeze=False)
+        for ax, ratio in zip(axes[0], ratios):
+            top = 0.0
+            for r in show:
+                if round(r["size_ratio"], 6) != ratio:
+                    continue
+                ds = dem.profiles(r["run_dir"])
+                gap = (ds["com_large"] - ds["com_small"]).sel(t=slice(20, None))
+                top = max(top, float(gap.max()))
+                lab = {"base": "mixed (base)", "seed": "mixed, seed 1"}.get(r["knob"], r["setting"])
+                st = f", steady from {r['steady_time']:.0f}" if r.get("steady") else ", not steady"
+                ax.plot(ds.t.values, ds["com_large"].values - ds["com_small"].values, lw=0.8,
+                        label=f"{lab}: P_s {r['peclet']:.3g}{st}")
+            ax.set_xlim(left=0)
+            ax.set_title(f"d_l/d_s = {ratio:g}", fontsize=8)
+            ax.set_xlabel("t [sqrt(d_s/g)]", fontsize=8)
+            ax.set_ylabel("COM large - COM small [d_s]", fontsize=8)
+            ax.set_ylim(bottom=min(0.0, ax.get_ylim()[0]), top=top + 0.5)
+            ax.legend(fontsize=5.5)
+            ax.tick_params(labelsize=7)
+        fig.tight_layout()
+        fig.savefig(img_dir / "trade_start_com.png")
+        plt.close(fig)
+
 
 # ----------------------------------------------------------------------------- command line
 def main(argv=None):
