@@ -83,6 +83,7 @@ class Setting:
     analysis: dict = field(default_factory=dict)  # analysis-only: width / window_length
     preset: str | None = None       # a different base preset (the ``quick`` row)
     dem: bool = True                # False: re-analysis of the base runs
+    extends: str | None = None      # a setting whose finished runs (same scene but t_end) this one continues
 
     @property
     def name(self) -> str:
@@ -150,6 +151,7 @@ def _base_reduced():
         Setting("model", "normal", {"contact.model": "normal"}),
         Setting("model", "tangential-dissipation", {"contact.model": "tangential-dissipation"}),
         Setting("box", "5", {"box.length": 5.0, "particles.n_small": 135}),
+        Setting("length", "1000", {"time.t_end": 1000.0}, ratios=(1.1,), extends="base"),
         Setting("tc", "0.005", {"contact.t_c": 0.005}, ratios=(2.0,)),
         Setting("box", "20", {"box.length": 20.0, "particles.n_small": 540}, ratios=(2.0, 1.5, 1.1)),
         *(Setting("candidate", k, v) for k, v in CANDIDATES.items()),
@@ -171,6 +173,7 @@ def _base_smoke():
     s = (Setting("base", "smoke", ratios=(1.5, 2.0)),
          Setting("dt", "t_c/25", {"time.dt_over_tc": 0.04}, ratios=(2.0,)),
          Setting("model", "normal", {"contact.model": "normal"}, ratios=(1.5, 2.0)),
+         Setting("length", "6", {"time.t_end": 6.0}, ratios=(2.0,), extends="base"),
          Setting("width", "1.0", analysis={"width": 1.0}, dem=False),
          Setting("window", "2", analysis={"window_length": 2.0}, dem=False))
     return Base("smoke", "paper", scene, "machinery check only", s)
@@ -330,6 +333,8 @@ def run(base: Base, out: Path, only=None, workers=1, threads=1):
             continue
         spec = load_spec(str(paths[s.name]))
         task = functools.partial(_timed_task, width=spec.preset.width, dz=spec.preset.dz)
+        if s.extends:
+            _seed_resume(out, s, spec)
         t0 = time.time()
         print(f"dem_trade: {s.name} ({len(spec.points)} runs) from {time.strftime('%H:%M:%S')}", flush=True)
         with _LoadSampler() as load:
@@ -342,6 +347,30 @@ def run(base: Base, out: Path, only=None, workers=1, threads=1):
                          "error": r.error} for r in rep.runs]}
         with open(out / "ledger.jsonl", "a") as f:
             f.write(json.dumps(rec) + "\n")
+
+
+def _seed_resume(out: Path, s: Setting, spec):
+    """Copy the finished runs of ``s.extends`` into this setting's run directories, so that
+    ``dem.simulate`` resumes them from their checkpoint (the scenes differ only in t_end)."""
+    import shutil
+
+    import dem
+    from compare.sweep import scene_key
+
+    sources = {}
+    for d in glob.glob(str(out / s.extends / "runs" / "*")):
+        try:
+            sc = dem.Scene.from_toml(os.path.join(d, "scene.toml"))
+        except Exception:  # noqa: BLE001
+            continue
+        sources[sc.replace(time={"t_end": 0.0})] = d
+    for name, scene in spec.scenes().items():
+        target = out / s.name / "runs" / f"{name}-{scene_key(scene)}"
+        src = sources.get(scene.replace(time={"t_end": 0.0}))
+        if target.exists() or src is None:
+            continue
+        shutil.copytree(src, target, ignore=shutil.ignore_patterns("sweep.json", "profiles.nc", "figures"))
+        print(f"dem_trade: {target.name} continues {src}", flush=True)
 
 
 # ----------------------------------------------------------------------------- report
@@ -471,7 +500,15 @@ def report(base: Base, out: Path, img_dir: Path):
     for s in base.settings:
         if s.knob == "base":
             continue
-        rows += _rows_of(out, s) if s.dem else (_reanalyse(base, out, s, base_rows) if base_rows else [])
+        got = _rows_of(out, s) if s.dem else (_reanalyse(base, out, s, base_rows) if base_rows else [])
+        if s.extends:  # its cost includes the run it continued
+            src = {round(r["size_ratio"], 6): r for r in rows if settings_name(r) == s.extends}
+            for r in got:
+                b = src.get(round(r["size_ratio"], 6))
+                for k in ("elapsed_s", "cpu_s"):
+                    r[k] = (r.get(k) or math.nan) + (b.get(k) if b else math.nan)
+                r["note"] = f"continues the {s.extends} run from its end; cost of both. " + str(r.get("note", ""))
+        rows += got
     if not rows:
         raise SystemExit(f"report: no results under {out}")
     # the reference: the mean P_s of the base's realisations (the base and the `seed` settings)
@@ -552,7 +589,7 @@ def _plots(rows, comp, img_dir: Path, base: Base):
     img_dir.mkdir(parents=True, exist_ok=True)
     colors = {1.1: "tab:blue", 1.5: "tab:orange", 2.0: "tab:green"}
     markers = {"base": "*", "seed": "*", "dt": "o", "tc": "s", "box": "D", "start": "^", "model": "v",
-               "width": "x", "window": "+", "quick": "P", "candidate": "X"}
+               "width": "x", "window": "+", "quick": "P", "candidate": "X", "length": "h"}
     ratios = sorted({round(r["size_ratio"], 6) for r in rows})
     fig, axes = plt.subplots(2, len(ratios), figsize=(3.6 * len(ratios), 6.4), dpi=90, squeeze=False,
                              sharey=True)
