@@ -152,8 +152,44 @@ def overlaps(snapshot, wall_z=None):
     return (float(ov.max()) if ov.size else 0.0), int(np.sum(ov > 0.01))
 
 
+def _near_base(sim, scene, margin=0.05):
+    """A function of the flowing positions (nf, 3): True where a particle is within reach
+    of a base particle or the wall (centre distance < r_i + r_b + margin)."""
+    from scipy.spatial import cKDTree
+
+    nf = sim.n_flow
+    L, W = scene.box.length, scene.box.width
+    base = np.array(sim.positions[nf:], dtype=float)
+    r = 0.5 * np.asarray(sim.diameters, dtype=float)
+    r_flow, r_base = r[:nf], r[nf:]
+    wall = scene.base.wall_z if scene.base.wall else -math.inf
+    if base.size == 0:
+        return lambda p: p[:, 2] - r_flow < wall + margin
+    zoff = base[:, 2].min() - 10.0
+    span = base[:, 2].max() - zoff + 1e3
+    base[:, 0] %= L
+    base[:, 1] %= W
+    base[:, 2] -= zoff
+    tree = cKDTree(base, boxsize=(L, W, 2 * span))
+    reach = r_flow.max() + r_base.max() + margin
+
+    def near(p):
+        q = np.array(p, dtype=float)
+        q[:, 0] %= L
+        q[:, 1] %= W
+        q[:, 2] = np.clip(q[:, 2] - zoff, 0.0, span)
+        dist, j = tree.query(q, k=1, distance_upper_bound=reach)
+        hit = np.isfinite(dist)
+        close = np.zeros(nf, bool)
+        close[hit] = dist[hit] < r_flow[hit] + r_base[j[hit]] + margin
+        return close | (p[:, 2] - r_flow < wall + margin)
+
+    return near
+
+
 def prepare_mixed(scene, *, max_time=300.0, window=10.0, steady_tol=0.02, every=10, layer=1.0,
-                  correct_positions=True, min_time=None, threads=None, progress=False,
+                  correct_positions=True, exclude_base=True, min_time=None, threads=None,
+                  progress=False,
                   simulation=None):
     """Run ``scene`` from its well-mixed packing to a steady bulk flow with segregation off.
 
@@ -176,6 +212,13 @@ def prepare_mixed(scene, *, max_time=300.0, window=10.0, steady_tol=0.02, every=
     correct_positions : bool
         Also remove each species' mean vertical displacement relative to its layer since
         the last correction (default; False: velocities only, the first version).
+    exclude_base : bool
+        Leave the particles within reach of the base particles or the wall (centre closer
+        than the sum of radii + 0.05 d_s) out of both corrections (default). Corrected, a
+        large particle sitting in a hollow of the rough base is pushed down with the mean
+        upward drift of its species in the basal layer, which it cannot follow: measured at
+        ratio 1.25, two large particles were driven into the base over 100 sqrt(d_s/g),
+        one to a wall overlap of 0.35 d_s where it stayed wedged (docs/transient.md).
     min_time : float, optional
         Shortest preparation (default ``3 * window``).
     threads : int, optional
@@ -217,6 +260,7 @@ def prepare_mixed(scene, *, max_time=300.0, window=10.0, steady_tol=0.02, every=
     steps_per_window = max(every, int(round(window / sim.dt / every)) * every)
     hist = {"t": [], "u": [], "com_small": [], "com_large": [], "max_shift": []}
     z_prev = np.array(sim.positions[:nf, 2], dtype=float)
+    near_base = _near_base(sim, scene) if exclude_base else None
     corrections, calm = 0, 0
     steady = False
     while True:
@@ -226,11 +270,13 @@ def prepare_mixed(scene, *, max_time=300.0, window=10.0, steady_tol=0.02, every=
             v = sim.velocities
             pos = sim.positions
             z = pos[:nf, 2]
-            v[:nf, 2] = suppress_segregation(z, v[:nf, 2], mass, small, layer)
+            free = ~near_base(pos[:nf]) if near_base is not None else np.ones(nf, bool)
+            zf, sf, mf = z[free], small[free], mass[free]
+            v[:nf, 2][free] = suppress_segregation(zf, v[:nf, 2][free], mf, sf, layer)
             if correct_positions:
-                znew = suppress_displacement(z, z_prev, mass, small, layer)
-                max_shift = max(max_shift, float(np.max(np.abs(znew - z))))
-                pos[:nf, 2] = znew
+                znew = suppress_displacement(zf, z_prev[free], mf, sf, layer)
+                max_shift = max(max_shift, float(np.max(np.abs(znew - zf))))
+                pos[np.flatnonzero(free), 2] = znew
             z_prev = np.array(pos[:nf, 2], dtype=float)
             corrections += 1
             u_sum += float(np.average(v[:nf, 0], weights=mass))
