@@ -147,6 +147,7 @@ def _base_reduced():
         Setting("tc", "0.05", {"contact.t_c": 0.05}),
         Setting("quick", "preset", {}, preset="quick"),
         Setting("seed", "1", {"seed": 1}),
+        Setting("seed", "2", {"seed": 2}),
         Setting("start", "segregated", {"start.kind": "segregated"}),
         Setting("model", "normal", {"contact.model": "normal"}),
         Setting("model", "tangential-dissipation", {"contact.model": "tangential-dissipation"}),
@@ -181,7 +182,7 @@ def _base_smoke():
 
 #: Settings whose realisations are pooled in the report: label -> {(knob, setting), ...}.
 POOLS = {
-    "base (seeds 0, 1)": {("base", "reduced"), ("seed", "1")},
+    "base (seeds 0, 1, 2)": {("base", "reduced"), ("seed", "1"), ("seed", "2")},
     "dt t_c/25 (seeds 0, 1)": {("dt", "t_c/25"), ("candidate", "dt25-seed1")},
 }
 
