@@ -19,8 +19,11 @@ already acting. :func:`prepare_mixed` makes the start the transient fit needs
    at about 1/15 of the free rate). With ``correct_positions`` (default) the same is done
    to the displacements since the last correction: in each layer (by the height at the last
    correction) the mass-weighted mean vertical displacement of each species is set to the
-   layer's, z_i <- z_i - (dZ_species - dZ_layer); shifts of order 1e-4 d_s, which conserve
-   each layer's centre of mass (docs/transient.md: measured before and after);
+   layer's, z_i <- z_i - (dZ_species - dZ_layer); shifts of order 1e-4 d_s (at most 0.015
+   measured, in the dilute surface layer), which conserve each layer's centre of mass
+   (docs/transient.md: measured before and after). Particles within reach of the base or
+   the wall are left out of both corrections (``exclude_base``): corrected, they were driven
+   into the hollows of the rough base;
 3. continue until the bulk flow is steady: the mean down-slope velocity of the flowing
    particles changes between two consecutive windows of ``window`` by less than
    ``steady_tol`` of itself, twice in a row (or ``max_time`` is reached; then
