@@ -127,3 +127,22 @@ def test_bad_input():
         prepare_mixed(Scene.tiny().replace(start={"kind": "random"}))
     with pytest.raises(ValueError, match="window"):
         prepare_mixed(Scene.tiny(), max_time=1.0, window=2.0)
+
+
+def test_particles_touching_the_base_are_left_out_of_the_corrections(prepared):
+    """exclude_base: the corrections would push a large particle in a hollow of the base
+    into it (docs/transient.md); the mask picks the basal contact layer and nothing above."""
+    from dem.prepare import _near_base
+
+    scene, prep = prepared
+    sim = prep.simulation
+    nf = sim.n_flow
+    pos = np.array(sim.positions[:nf])
+    near = _near_base(sim, scene)(pos)
+    r = 0.5 * sim.diameters[:nf]
+    bottom = pos[:, 2] - r
+    assert near.any() and not near.all()
+    assert np.max(bottom[near]) < np.min(bottom[~near]) + 1.0  # the basal layer only
+    assert np.all(near[bottom < scene.base.wall_z + 0.05])
+    # no flowing particle sank into the base during the preparation
+    assert np.min(pos[:, 2]) > 0.2
