@@ -5,17 +5,21 @@ DEM scene (box, particle count, contact stiffness, start, run length, output cad
 analysis (coarse-graining width, steady-state test, averaging window, interval blocks, which
 ratios each figure shows).
 
-- ``quick`` (the default, the README's main job): a small, short, soft version of the paper's
-  chute that runs the whole figure set on a 2-core machine in about 15 minutes.
+- ``quick`` (the default, the README's main job): a small, short, softer version of the
+  paper's chute (its caption's contact law at t_c 0.02, a 10 x 5 d_s box, half its depth),
+  chosen by issue 7's trade study (docs/trade.md) to run the whole figure set on a 2-core
+  machine in under 15 minutes (estimated 7-13 min from the study's measured costs).
 - ``paper``: the paper's chute with the contact law of its Table 1 caption (r_c 0.6,
   t_c 0.005, mu 0.5), see DESIGN.md.
 - ``paper-as-run``: the paper's chute with the contact law its authors' driver ran
   (k_n = 29 N/m, gamma = 1.17e-3 kg/s, mu 0.8), see DESIGN.md.
 
-PROVISIONAL: the run lengths of ``paper`` and ``paper-as-run`` and every value of ``quick``
-are placeholders chosen from a cost measurement only (docs/reproduce.md); issue 7's trade
-study measures P_s against cost and sets them. ``Preset.provisional`` says so, and
-``segcal reproduce`` prints it and writes it into results.json.
+``quick``'s values come from issue 7's trade study (docs/trade.md), whose reference is a
+reduced chute (this very scene, two realisations), not the literal ``paper`` preset (about
+87 h of one core for the study's settings, not affordable on the development machine).
+PROVISIONAL: the run lengths of ``paper`` and ``paper-as-run`` are estimates, not measured;
+``Preset.provisional`` says so, and ``segcal reproduce`` prints it and writes it into
+results.json.
 """
 
 from __future__ import annotations
@@ -161,24 +165,29 @@ def run_name(size_ratio: float) -> str:
 def _quick():
     import dem
 
-    # PROVISIONAL (issue 7 sets these from the trade study; docs/reproduce.md says why):
-    # the authors' as-run contact law (t_c = 0.0287, r_c = 0.38, mu 0.8: 5.7x fewer steps
-    # than the caption's t_c = 0.005) with dt = t_c / 25 (the paper: t_c / 50), a 10 x 5 d_s
-    # box (the paper: 83.3 x 5) holding about half the paper's depth (270 small particles:
-    # ~10 d_s instead of ~22 d_s; 200, ~7 d_s, arrests at some ratios: h_stop), the
-    # overlap-free mixed start, run to t = 400.
-    base = dem.Scene.paper_as_run(
+    # Chosen from issue 7's trade study (docs/trade.md): the study's reduced base, i.e. the
+    # caption's contact law (r_c 0.6, mu 0.5, dt = t_c / 50) with t_c = 0.02 instead of 0.005
+    # (4x fewer steps), a 10 x 5 d_s box (the paper: 83.3 x 5) holding about half the paper's
+    # depth (270 small particles: ~10 d_s instead of ~22 d_s), the overlap-free mixed start,
+    # t = 500. Every cheaper setting measured (dt = t_c/25 or t_c/10, t_c = 0.05, a 5 d_s box,
+    # the segregated start, the old as-run quick) missed the reference by more than 10% at one
+    # of the ratios 1.1, 1.5, 2.0; two realisations of this one differ by up to 13%. The slow
+    # small ratios run to t = 1000 (measured at 1.1: P_s +18% over t = 500, still creeping).
+    base = dem.Scene.paper(
         2.0,
         particles={"n_small": 270, "phi0": 0.5},
         box={"length": 10.0, "width": 5.0, "inclination": 25.0},
-        time={"dt_over_tc": 0.04, "t_end": 400.0, "output_interval": 4.0, "checkpoint_interval": 50.0},
+        contact={"t_c": 0.02},
+        time={"dt_over_tc": 0.02, "t_end": 500.0, "output_interval": 2.5, "checkpoint_interval": 50.0},
         start={"kind": "mixed", "solid_fraction": 0.2},
     )
-    return Preset("quick", base, summary=(
-        "PROVISIONAL quick preset: 10 x 5 d_s box, 270 small particles (about half the paper's "
-        "depth), the as-run contact law (t_c 0.0287, r_c 0.38, mu 0.8) with dt = t_c/25, mixed "
-        "start, t = 400"),
-        snapshot_times=(4.0, 40.0, 400.0))
+    return Preset("quick", base, provisional=False, summary=(
+        "quick (issue 7's trade study, docs/trade.md): the paper's caption contact law (r_c 0.6, "
+        "mu 0.5, dt = t_c/50) at t_c 0.02, 10 x 5 d_s box, 270 small particles (about half the "
+        "paper's depth), mixed start, t = 500 (1000 at ratios 1.1, 1.2); its reference is this "
+        "reduced chute, not the literal paper preset"),
+        t_end_by_ratio={1.1: 1000.0, 1.2: 1000.0},
+        snapshot_times=(5.0, 50.0, 500.0))
 
 
 def _paper():

@@ -195,7 +195,11 @@ def test_results_table_and_json(tmp_path, analyses):
 
 def test_presets():
     q = get_preset("quick")
-    assert q.provisional and q.ratios == (1.1, 1.2, 1.3, 1.4, 1.5, 1.6, 1.7, 1.8, 1.9, 2.0)
+    assert not q.provisional and q.ratios == (1.1, 1.2, 1.3, 1.4, 1.5, 1.6, 1.7, 1.8, 1.9, 2.0)
+    # issue 7's choice (docs/trade.md): the caption's law at t_c 0.02, longer runs at 1.1 and 1.2
+    assert q.base.contact.r_c == 0.6 and q.base.contact.mu == 0.5 and q.base.contact.t_c == 0.02
+    assert q.scene(1.1).time.t_end == 1000.0 and q.scene(2.0).time.t_end == 500.0
+    assert get_preset("paper").provisional and get_preset("paper-as-run").provisional
     names = list(q.scenes())
     assert names[0] == "ratio1.1" and names[-1] == "ratio2.0"
     assert q.scene(1.3).particles.size_ratio == 1.3 and q.scene(1.3).box == q.base.box
