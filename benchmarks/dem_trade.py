@@ -153,7 +153,7 @@ def _base_reduced():
         Setting("model", "tangential-dissipation", {"contact.model": "tangential-dissipation"}),
         Setting("box", "5", {"box.length": 5.0, "particles.n_small": 135}),
         Setting("length", "1000", {"time.t_end": 1000.0}, ratios=(1.1,), extends="base"),
-        Setting("tc", "0.005", {"contact.t_c": 0.005}, ratios=(2.0,)),
+        Setting("tc", "0.005", {"contact.t_c": 0.005}, ratios=(2.0, 1.5, 1.1)),
         Setting("box", "20", {"box.length": 20.0, "particles.n_small": 540}, ratios=(2.0, 1.5, 1.1)),
         *(Setting("candidate", k, v) for k, v in CANDIDATES.items()),
         Setting("width", "0.25", analysis={"width": 0.25}, dem=False),
