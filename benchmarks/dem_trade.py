@@ -644,18 +644,26 @@ def _plots(rows, comp, img_dir: Path, base: Base):
 
     if comp:
         ratios = sorted({k[2] for k in comp})
-        fig, axes = plt.subplots(1, len(ratios), figsize=(3.2 * len(ratios), 3.0), dpi=100, squeeze=False)
-        for ax, ratio in zip(axes[0], ratios):
+        fig, axes = plt.subplots(2, len(ratios), figsize=(3.2 * len(ratios), 5.4), dpi=100, squeeze=False)
+        for col, ratio in enumerate(ratios):
+            ax, ax2 = axes[0][col], axes[1][col]
             for (kind, setting, rr), (c, ds) in comp.items():
                 if rr != ratio or ds is None:
                     continue
                 lab = "friction (base)" if kind == "base" else setting
-                ax.plot(ds.t.values, ds["com_all"].values, lw=0.8, label=f"{lab}: {100 * c:.0f} %")
+                sel = ds.sel(t=slice(10, None))
+                ax.plot(sel.t.values, sel["com_all"].values, lw=0.8, label=f"{lab}: {100 * c:.0f} %")
+                vol = sel["volume"].fillna(0.0)
+                speed = (sel["velocity_x"].fillna(0.0) * vol).sum("z") / vol.sum("z")
+                ax2.plot(sel.t.values, speed.values, lw=0.8, label=lab)
             ax.set_title(f"d_l/d_s = {ratio:g}", fontsize=8)
-            ax.set_xlabel("t [sqrt(d_s/g)]", fontsize=8)
             ax.set_ylabel("centre of mass, all [d_s]", fontsize=8)
             ax.legend(fontsize=6)
-            ax.tick_params(labelsize=7)
+            ax2.set_yscale("log")
+            ax2.set_xlabel("t [sqrt(d_s/g)]", fontsize=8)
+            ax2.set_ylabel("mean down-slope speed [sqrt(g d_s)]", fontsize=8)
+            for a in (ax, ax2):
+                a.tick_params(labelsize=7)
         fig.tight_layout()
         fig.savefig(img_dir / "trade_model_com.png")
         plt.close(fig)
