@@ -17,8 +17,8 @@ release (:func:`compare.steady_state`); the steady P_s (:func:`compare.fit_profi
 phi_initial = phi0 at t_release) on blocks of ``--block`` consecutive snapshots from the
 release to the end, each scaled by its own base and surface; writes ``result.json``.
 
-The scene: ``compare.presets.get_preset("quick")``'s base (as-run law, dt = t_c / 25, 25
-degrees, phi0 = 0.5) in a ``--length`` x 5 d_s box (default 20) with ``--n-small`` small
+The scene (:func:`scene_for`): the as-run law (t_c 0.0287, r_c 0.38, mu 0.8), dt = t_c / 25,
+25 degrees, phi0 = 0.5, mixed start (the quick preset's base until issue 7 changed it) in a ``--length`` x 5 d_s box (default 20) with ``--n-small`` small
 particles (default 540: about 10 d_s deep, half the paper's depth), outputs every 2.
 """
 
@@ -32,12 +32,17 @@ import numpy as np
 
 
 def scene_for(ratio, length, n_small, output_interval, t_c=None, dt_over_tc=None, seed=0):
-    from compare.presets import get_preset
+    """The runs' scene, pinned: the authors' as-run law (t_c 0.0287, r_c 0.38, mu 0.8) at
+    dt = t_c / 25, 25 degrees, rough base with wall, mixed start at solid fraction 0.2, phi0 0.5
+    (the quick preset's base as it was until 2026-12-12 16:03, when issue 7 changed it)."""
+    import dem
 
-    base = get_preset("quick").base
-    sc = base.replace(particles={"size_ratio": float(ratio), "n_small": int(n_small)},
-                      box={"length": float(length)},
-                      time={"output_interval": float(output_interval), "checkpoint_interval": 50.0})
+    sc = dem.Scene.paper_as_run(
+        float(ratio), particles={"size_ratio": float(ratio), "n_small": int(n_small), "phi0": 0.5},
+        box={"length": float(length), "width": 5.0, "inclination": 25.0},
+        time={"dt_over_tc": 0.04, "t_end": 400.0, "output_interval": float(output_interval),
+              "checkpoint_interval": 50.0},
+        start={"kind": "mixed", "solid_fraction": 0.2})
     if seed:
         sc = sc.replace(seed=int(seed))
     if t_c is not None:
