@@ -146,8 +146,10 @@ def _base_reduced():
         Setting("dt", "t_c/10", {"time.dt_over_tc": 0.1}),
         Setting("tc", "0.05", {"contact.t_c": 0.05}),
         Setting("quick", "preset", {}, preset="quick"),
+        Setting("quick", "preset-seed1", {"seed": 1}, preset="quick"),
         Setting("seed", "1", {"seed": 1}),
         Setting("seed", "2", {"seed": 2}),
+        Setting("seed", "3", {"seed": 3}),
         Setting("start", "segregated", {"start.kind": "segregated"}),
         Setting("model", "normal", {"contact.model": "normal"}),
         Setting("model", "tangential-dissipation", {"contact.model": "tangential-dissipation"}),
@@ -182,7 +184,8 @@ def _base_smoke():
 
 #: Settings whose realisations are pooled in the report: label -> {(knob, setting), ...}.
 POOLS = {
-    "base (seeds 0, 1, 2)": {("base", "reduced"), ("seed", "1"), ("seed", "2")},
+    "base (all seeds)": {("base", "reduced"), ("seed", "1"), ("seed", "2"), ("seed", "3")},
+    "quick preset (seeds 0, 1)": {("quick", "preset"), ("quick", "preset-seed1")},
     "dt t_c/25 (seeds 0, 1)": {("dt", "t_c/25"), ("candidate", "dt25-seed1")},
 }
 
