@@ -136,6 +136,7 @@ CANDIDATES = {
     # dt = t_c/25 from another packing (seed 1): a second realisation of the cheapest knob that
     # the first realisations could not tell from the base (docs/trade.md)
     "dt25-seed1": {"time.dt_over_tc": 0.04, "seed": 1},
+    "dt10-seed1": {"time.dt_over_tc": 0.1, "seed": 1},
 }
 
 
@@ -187,6 +188,7 @@ POOLS = {
     "base (all seeds)": {("base", "reduced"), ("seed", "1"), ("seed", "2"), ("seed", "3")},
     "quick preset (seeds 0, 1)": {("quick", "preset"), ("quick", "preset-seed1")},
     "dt t_c/25 (seeds 0, 1)": {("dt", "t_c/25"), ("candidate", "dt25-seed1")},
+    "dt t_c/10 (seeds 0, 1)": {("dt", "t_c/10"), ("candidate", "dt10-seed1")},
 }
 
 BASES = {"paper": _base_paper, "reduced": _base_reduced, "smoke": _base_smoke}
