@@ -30,7 +30,7 @@ tangential-dissipation; base friction), ``seed`` (the base again from another ra
 packing and base: the run-to-run spread that the block intervals do not see), and two analysis-only knobs re-analysed from the
 base runs without new DEM: ``width`` (coarse-graining 0.25, 1.0; base 0.5) and ``window``
 (averaging over [t_s, t_s + L] from the base run's steady time t_s instead of [t_s, t_end]).
-Extra rows: ``quick`` (the ``quick`` preset as it stands, the three ratios) and candidate
+Extra rows: ``quick`` (the ``quick`` preset as it was before this study, the three ratios) and candidate
 ``quick`` settings (``CANDIDATES``).
 
 Usage::
@@ -131,6 +131,16 @@ REDUCED_SCENE = {
     "time.t_end": 500.0, "time.output_interval": 2.5, "time.checkpoint_interval": 50.0,
 }
 
+#: The ``quick`` preset as it was before this study (the as-run law, dt = t_c/25, t = 400),
+#: over ``paper-as-run``: measured as one more candidate (its run directory is named
+#: ``quick-preset``).
+OLD_QUICK = {
+    "particles.n_small": 270, "particles.phi0": 0.5, "box.length": 10.0, "box.width": 5.0,
+    "box.inclination": 25.0, "time.dt_over_tc": 0.04, "time.t_end": 400.0,
+    "time.output_interval": 4.0, "time.checkpoint_interval": 50.0, "start.kind": "mixed",
+    "start.solid_fraction": 0.2,
+}
+
 #: Candidate ``quick`` settings: the reduced base with several cheap knobs turned at once.
 CANDIDATES = {
     # dt = t_c/25 from another packing (seed 1): a second realisation of the cheapest knob that
@@ -146,8 +156,7 @@ def _base_reduced():
         Setting("dt", "t_c/25", {"time.dt_over_tc": 0.04}),
         Setting("dt", "t_c/10", {"time.dt_over_tc": 0.1}),
         Setting("tc", "0.05", {"contact.t_c": 0.05}),
-        Setting("quick", "preset", {}, preset="quick"),
-        Setting("quick", "preset-seed1", {"seed": 1}, preset="quick"),
+        Setting("quick", "preset", OLD_QUICK, preset="paper-as-run"),
         Setting("seed", "1", {"seed": 1}),
         Setting("seed", "2", {"seed": 2}),
         Setting("seed", "3", {"seed": 3}),
@@ -186,7 +195,6 @@ def _base_smoke():
 #: Settings whose realisations are pooled in the report: label -> {(knob, setting), ...}.
 POOLS = {
     "base (all seeds)": {("base", "reduced"), ("seed", "1"), ("seed", "2"), ("seed", "3")},
-    "quick preset (seeds 0, 1)": {("quick", "preset"), ("quick", "preset-seed1")},
     "dt t_c/25 (seeds 0, 1)": {("dt", "t_c/25"), ("candidate", "dt25-seed1")},
     "dt t_c/10 (seeds 0, 1)": {("dt", "t_c/10"), ("candidate", "dt10-seed1")},
 }
