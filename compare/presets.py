@@ -6,9 +6,9 @@ analysis (coarse-graining width, steady-state test, averaging window, interval b
 ratios each figure shows).
 
 - ``quick`` (the default, the README's main job): a small, short, softer version of the
-  paper's chute (its caption's contact law at t_c 0.02, a 10 x 5 d_s box, half its depth),
-  chosen by issue 7's trade study (docs/trade.md) to run the whole figure set on a 2-core
-  machine in under 15 minutes (estimated 7-13 min from the study's measured costs).
+  paper's chute (its caption's contact law at t_c 0.02, a 10 x 5 d_s box, half its depth,
+  dt = t_c/10), chosen by issue 7's trade study (docs/trade.md) to run the whole figure set
+  on a 2-core machine in under 15 minutes (estimated 3-6 min from the study's measured costs).
 - ``paper``: the paper's chute with the contact law of its Table 1 caption (r_c 0.6,
   t_c 0.005, mu 0.5), see DESIGN.md.
 - ``paper-as-run``: the paper's chute with the contact law its authors' driver ran
@@ -165,27 +165,28 @@ def run_name(size_ratio: float) -> str:
 def _quick():
     import dem
 
-    # Chosen from issue 7's trade study (docs/trade.md): the study's reduced base, i.e. the
-    # caption's contact law (r_c 0.6, mu 0.5, dt = t_c / 50) with t_c = 0.02 instead of 0.005
-    # (4x fewer steps), a 10 x 5 d_s box (the paper: 83.3 x 5) holding about half the paper's
-    # depth (270 small particles: ~10 d_s instead of ~22 d_s), the overlap-free mixed start,
-    # t = 500. Every cheaper setting measured (dt = t_c/25 or t_c/10, t_c = 0.05, a 5 d_s box,
-    # the segregated start, the old as-run quick) missed the reference by more than 10% at one
-    # of the ratios 1.1, 1.5, 2.0; two realisations of this one differ by up to 13%. The slow
-    # small ratios run to t = 1000 (measured at 1.1: P_s +18% over t = 500, still creeping).
+    # Chosen from issue 7's trade study (docs/trade.md): the study's reduced base -- the
+    # caption's contact law (r_c 0.6, mu 0.5) with t_c = 0.02 instead of 0.005, a 10 x 5 d_s
+    # box (the paper: 83.3 x 5) holding about half the paper's depth (270 small particles:
+    # ~10 d_s instead of ~22 d_s), the overlap-free mixed start, t = 500 -- with dt = t_c / 10
+    # (the paper: t_c / 50): the cheapest setting measured whose P_s (two realisations) is
+    # within 10% of the reference (four realisations of the base) at ratios 1.1, 1.5, 2.0
+    # (-5%, -5%, -7%). Single realisations of the base differ by 8-32% (sd), so 10% is at the
+    # level of the run-to-run spread. The slow small ratios run to t = 1000 (measured at 1.1
+    # with dt = t_c/50: P_s +18% over t = 500, still creeping).
     base = dem.Scene.paper(
         2.0,
         particles={"n_small": 270, "phi0": 0.5},
         box={"length": 10.0, "width": 5.0, "inclination": 25.0},
         contact={"t_c": 0.02},
-        time={"dt_over_tc": 0.02, "t_end": 500.0, "output_interval": 2.5, "checkpoint_interval": 50.0},
+        time={"dt_over_tc": 0.1, "t_end": 500.0, "output_interval": 2.5, "checkpoint_interval": 50.0},
         start={"kind": "mixed", "solid_fraction": 0.2},
     )
     return Preset("quick", base, provisional=False, summary=(
         "quick (issue 7's trade study, docs/trade.md): the paper's caption contact law (r_c 0.6, "
-        "mu 0.5, dt = t_c/50) at t_c 0.02, 10 x 5 d_s box, 270 small particles (about half the "
-        "paper's depth), mixed start, t = 500 (1000 at ratios 1.1, 1.2); its reference is this "
-        "reduced chute, not the literal paper preset"),
+        "mu 0.5) at t_c 0.02 with dt = t_c/10, 10 x 5 d_s box, 270 small particles (about half "
+        "the paper's depth), mixed start, t = 500 (1000 at ratios 1.1, 1.2); its reference is "
+        "this reduced chute at dt = t_c/50, not the literal paper preset"),
         t_end_by_ratio={1.1: 1000.0, 1.2: 1000.0},
         snapshot_times=(5.0, 50.0, 500.0))
 
