@@ -147,6 +147,8 @@ CANDIDATES = {
     # the first realisations could not tell from the base (docs/trade.md)
     "dt25-seed1": {"time.dt_over_tc": 0.04, "seed": 1},
     "dt10-seed1": {"time.dt_over_tc": 0.1, "seed": 1},
+    "dt10-seed2": {"time.dt_over_tc": 0.1, "seed": 2},
+    "dt10-seed3": {"time.dt_over_tc": 0.1, "seed": 3},
 }
 
 
@@ -196,7 +198,8 @@ def _base_smoke():
 POOLS = {
     "base (all seeds)": {("base", "reduced"), ("seed", "1"), ("seed", "2"), ("seed", "3")},
     "dt t_c/25 (seeds 0, 1)": {("dt", "t_c/25"), ("candidate", "dt25-seed1")},
-    "dt t_c/10 (seeds 0, 1)": {("dt", "t_c/10"), ("candidate", "dt10-seed1")},
+    "dt t_c/10 (all seeds)": {("dt", "t_c/10"), ("candidate", "dt10-seed1"), ("candidate", "dt10-seed2"),
+                              ("candidate", "dt10-seed3")},
 }
 
 BASES = {"paper": _base_paper, "reduced": _base_reduced, "smoke": _base_smoke}
@@ -558,7 +561,7 @@ def report(base: Base, out: Path, img_dir: Path):
         if r["knob"] in ("base", "model") and r.get("run_dir"):
             comp[(r["knob"] if r["knob"] == "model" else "base", r["setting"], r["size_ratio"])] = _compaction(r["run_dir"])
 
-    md = ["| knob | setting | d_l/d_s | P_s [95%] | error vs base | steady from | status | particle-steps | wall min (CPU min) | load |",
+    md = ["| knob | setting | d_l/d_s | P_s [95%] | error vs reference | steady from | status | particle-steps | wall min (CPU min) | load |",
           "|---|---|---|---|---|---|---|---|---|---|"]
 
     def fmt(x, f="{:.3g}"):
@@ -639,7 +642,8 @@ def _plots(rows, comp, img_dir: Path, base: Base):
             ax.set_xscale("log")
             ax.set_ylim(-50, 50)
             ax.xaxis.set_major_formatter(matplotlib.ticker.FormatStrFormatter("%g"))
-            ax.xaxis.set_minor_formatter(matplotlib.ticker.FormatStrFormatter("%g"))
+            ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+            ax.xaxis.set_major_locator(matplotlib.ticker.LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
             ax.set_xlabel(f"{xlab} time of the run [min, one core]", fontsize=8)
             if col == 0:
                 ax.set_ylabel("P_s / P_s(base) - 1 [%]", fontsize=8)
@@ -648,10 +652,11 @@ def _plots(rows, comp, img_dir: Path, base: Base):
     for k, m in markers.items():
         axes[0][-1].scatter([], [], marker=m, color="k", label=k)
     axes[0][-1].legend(fontsize=5.5, ncol=2, loc="best")
-    fig.suptitle(f"DEM speed-accuracy trade, base '{base.name}': error of P_s against cost (0: the mean of the "
-                 "base's two realisations, black stars; bars: each setting's 95% interval; grey: the base run's; dashed: +-10%; hollow: not steady, fitted "
-                 "over the last quarter; axis clipped at +-50%)", fontsize=7.5)
-    fig.tight_layout()
+    fig.suptitle(f"DEM speed-accuracy trade, base '{base.name}': P_s against cost. 0 = the mean of the base's "
+                 "realisations (black stars); bars: each setting's 95% interval;\ngrey: the seed-0 base run's interval; "
+                 "dashed: +-10%; hollow: not steady (fitted over the last quarter); axis clipped at +-50%",
+                 fontsize=7.5)
+    fig.tight_layout(rect=(0, 0, 1, 0.95))
     fig.savefig(img_dir / "trade_error_vs_wall.png")
     plt.close(fig)
 
