@@ -169,9 +169,9 @@ def _quick():
     # caption's contact law (r_c 0.6, mu 0.5) with t_c = 0.02 instead of 0.005, a 10 x 5 d_s
     # box (the paper: 83.3 x 5) holding about half the paper's depth (270 small particles:
     # ~10 d_s instead of ~22 d_s), the overlap-free mixed start, t = 500 -- with dt = t_c / 10
-    # (the paper: t_c / 50): the cheapest setting measured whose P_s (two realisations) is
+    # (the paper: t_c / 50): the cheapest setting measured whose P_s (four realisations) is
     # within 10% of the reference (four realisations of the base) at ratios 1.1, 1.5, 2.0
-    # (-5%, -5%, -7%). Single realisations of the base differ by 8-32% (sd), so 10% is at the
+    # (-5%, +4%, -4%). Single realisations of the base differ by 8-32% (sd), so 10% is at the
     # level of the run-to-run spread. The slow small ratios run to t = 1000 (measured at 1.1
     # with dt = t_c/50: P_s +18% over t = 500, still creeping).
     base = dem.Scene.paper(
