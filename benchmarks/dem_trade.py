@@ -30,7 +30,7 @@ tangential-dissipation; base friction), ``seed`` (the base again from another ra
 packing and base: the run-to-run spread that the block intervals do not see), and two analysis-only knobs re-analysed from the
 base runs without new DEM: ``width`` (coarse-graining 0.25, 1.0; base 0.5) and ``window``
 (averaging over [t_s, t_s + L] from the base run's steady time t_s instead of [t_s, t_end]).
-Extra rows: ``quick`` (the ``quick`` preset as it stands, the three ratios) and candidate
+Extra rows: ``quick`` (the ``quick`` preset as it was before this study, the three ratios) and candidate
 ``quick`` settings (``CANDIDATES``).
 
 Usage::
@@ -131,11 +131,24 @@ REDUCED_SCENE = {
     "time.t_end": 500.0, "time.output_interval": 2.5, "time.checkpoint_interval": 50.0,
 }
 
+#: The ``quick`` preset as it was before this study (the as-run law, dt = t_c/25, t = 400),
+#: over ``paper-as-run``: measured as one more candidate (its run directory is named
+#: ``quick-preset``).
+OLD_QUICK = {
+    "particles.n_small": 270, "particles.phi0": 0.5, "box.length": 10.0, "box.width": 5.0,
+    "box.inclination": 25.0, "time.dt_over_tc": 0.04, "time.t_end": 400.0,
+    "time.output_interval": 4.0, "time.checkpoint_interval": 50.0, "start.kind": "mixed",
+    "start.solid_fraction": 0.2,
+}
+
 #: Candidate ``quick`` settings: the reduced base with several cheap knobs turned at once.
 CANDIDATES = {
     # dt = t_c/25 from another packing (seed 1): a second realisation of the cheapest knob that
     # the first realisations could not tell from the base (docs/trade.md)
     "dt25-seed1": {"time.dt_over_tc": 0.04, "seed": 1},
+    "dt10-seed1": {"time.dt_over_tc": 0.1, "seed": 1},
+    "dt10-seed2": {"time.dt_over_tc": 0.1, "seed": 2},
+    "dt10-seed3": {"time.dt_over_tc": 0.1, "seed": 3},
 }
 
 
@@ -145,8 +158,7 @@ def _base_reduced():
         Setting("dt", "t_c/25", {"time.dt_over_tc": 0.04}),
         Setting("dt", "t_c/10", {"time.dt_over_tc": 0.1}),
         Setting("tc", "0.05", {"contact.t_c": 0.05}),
-        Setting("quick", "preset", {}, preset="quick"),
-        Setting("quick", "preset-seed1", {"seed": 1}, preset="quick"),
+        Setting("quick", "preset", OLD_QUICK, preset="paper-as-run"),
         Setting("seed", "1", {"seed": 1}),
         Setting("seed", "2", {"seed": 2}),
         Setting("seed", "3", {"seed": 3}),
@@ -185,8 +197,9 @@ def _base_smoke():
 #: Settings whose realisations are pooled in the report: label -> {(knob, setting), ...}.
 POOLS = {
     "base (all seeds)": {("base", "reduced"), ("seed", "1"), ("seed", "2"), ("seed", "3")},
-    "quick preset (seeds 0, 1)": {("quick", "preset"), ("quick", "preset-seed1")},
     "dt t_c/25 (seeds 0, 1)": {("dt", "t_c/25"), ("candidate", "dt25-seed1")},
+    "dt t_c/10 (all seeds)": {("dt", "t_c/10"), ("candidate", "dt10-seed1"), ("candidate", "dt10-seed2"),
+                              ("candidate", "dt10-seed3")},
 }
 
 BASES = {"paper": _base_paper, "reduced": _base_reduced, "smoke": _base_smoke}
@@ -548,7 +561,7 @@ def report(base: Base, out: Path, img_dir: Path):
         if r["knob"] in ("base", "model") and r.get("run_dir"):
             comp[(r["knob"] if r["knob"] == "model" else "base", r["setting"], r["size_ratio"])] = _compaction(r["run_dir"])
 
-    md = ["| knob | setting | d_l/d_s | P_s [95%] | error vs base | steady from | status | particle-steps | wall min (CPU min) | load |",
+    md = ["| knob | setting | d_l/d_s | P_s [95%] | error vs reference | steady from | status | particle-steps | wall min (CPU min) | load |",
           "|---|---|---|---|---|---|---|---|---|---|"]
 
     def fmt(x, f="{:.3g}"):
@@ -629,7 +642,8 @@ def _plots(rows, comp, img_dir: Path, base: Base):
             ax.set_xscale("log")
             ax.set_ylim(-50, 50)
             ax.xaxis.set_major_formatter(matplotlib.ticker.FormatStrFormatter("%g"))
-            ax.xaxis.set_minor_formatter(matplotlib.ticker.FormatStrFormatter("%g"))
+            ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+            ax.xaxis.set_major_locator(matplotlib.ticker.LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
             ax.set_xlabel(f"{xlab} time of the run [min, one core]", fontsize=8)
             if col == 0:
                 ax.set_ylabel("P_s / P_s(base) - 1 [%]", fontsize=8)
@@ -638,10 +652,11 @@ def _plots(rows, comp, img_dir: Path, base: Base):
     for k, m in markers.items():
         axes[0][-1].scatter([], [], marker=m, color="k", label=k)
     axes[0][-1].legend(fontsize=5.5, ncol=2, loc="best")
-    fig.suptitle(f"DEM speed-accuracy trade, base '{base.name}': error of P_s against cost (0: the mean of the "
-                 "base's two realisations, black stars; bars: each setting's 95% interval; grey: the base run's; dashed: +-10%; hollow: not steady, fitted "
-                 "over the last quarter; axis clipped at +-50%)", fontsize=7.5)
-    fig.tight_layout()
+    fig.suptitle(f"DEM speed-accuracy trade, base '{base.name}': P_s against cost. 0 = the mean of the base's "
+                 "realisations (black stars); bars: each setting's 95% interval;\ngrey: the seed-0 base run's interval; "
+                 "dashed: +-10%; hollow: not steady (fitted over the last quarter); axis clipped at +-50%",
+                 fontsize=7.5)
+    fig.tight_layout(rect=(0, 0, 1, 0.95))
     fig.savefig(img_dir / "trade_error_vs_wall.png")
     plt.close(fig)
 
