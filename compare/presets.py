@@ -180,6 +180,10 @@ def _quick():
         box={"length": 10.0, "width": 5.0, "inclination": 25.0},
         contact={"t_c": 0.02},
         time={"dt_over_tc": 0.1, "t_end": 500.0, "output_interval": 2.5, "checkpoint_interval": 50.0},
+        # skin 0.3 d_s instead of 0.1: at dt = t_c/10 the list was rebuilt every 12 steps; with
+        # 0.3 every 35, and a step costs 20-30% less (measured at ratios 1.1 and 2.0, idle
+        # machine). Only the list changes, not the contacts or the physics.
+        numerics={"skin": 0.3},
         start={"kind": "mixed", "solid_fraction": 0.2},
     )
     return Preset("quick", base, provisional=False, summary=(
