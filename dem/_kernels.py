@@ -572,104 +572,15 @@ def _rot_wall(fric, i, pos, vel, omega, radius, wall_hist, wz, dt, kn, gn, kt, g
 
 
 @njit(cache=True, error_model="numpy", parallel=True)
-def _forces_rot_serial(store, fric, pos, vel, omega, radius, n_flow, params, nl_start, nl_j, hist, wall_hist,
-                       pf, F, T, wall_f, wall_t, ovr, ovk):
-    L = params[P_L]
-    W = params[P_W]
-    hL = 0.5 * L
-    hW = 0.5 * W
-    dt = params[P_DT]
-    kn = params[P_KN]
-    gn = params[P_GN]
-    kt = params[P_KT]
-    gt = params[P_GT]
-    mu = params[P_MU]
-    wall = params[P_WALL] != 0.0
-    wz = params[P_WALLZ]
-    for i in prange(n_flow):
-        for c in range(3):
-            F[i, c] = 0.0
-            T[i, c] = 0.0
-    for i in range(n_flow):
-        worst = 0.0
-        wk = -1
-        xi = pos[i, 0]
-        yi = pos[i, 1]
-        zi = pos[i, 2]
-        ri = radius[i]
-        vxi = vel[i, 0]
-        vyi = vel[i, 1]
-        vzi = vel[i, 2]
-        wxi = omega[i, 0]
-        wyi = omega[i, 1]
-        wzi = omega[i, 2]
-        # all pairs where i is j came in earlier rows: F[i], T[i] hold their sums, own terms follow
-        ax = F[i, 0]
-        ay = F[i, 1]
-        az = F[i, 2]
-        bx = T[i, 0]
-        by = T[i, 1]
-        bz = T[i, 2]
-        for k in range(nl_start[i], nl_start[i + 1]):
-            j = nl_j[k]
-            t, gx, gy, gz, tix, tiy, tiz, tjx, tjy, tjz, rat = _rot_pair(
-                fric, xi, yi, zi, ri, vxi, vyi, vzi, wxi, wyi, wzi, j, k, pos, vel, omega, radius, hist,
-                L, W, hL, hW, dt, kn, gn, kt, gt, mu)
-            if store:
-                pf[k, 0] = gx
-                pf[k, 1] = gy
-                pf[k, 2] = gz
-            if not t:
-                continue
-            if rat > worst:
-                worst = rat
-                wk = k
-            ax += gx
-            ay += gy
-            az += gz
-            bx += tix
-            by += tiy
-            bz += tiz
-            if j < n_flow:
-                F[j, 0] -= gx
-                F[j, 1] -= gy
-                F[j, 2] -= gz
-                T[j, 0] += tjx
-                T[j, 1] += tjy
-                T[j, 2] += tjz
-        if wall:
-            t, gx, gy, gz, tix, tiy, tiz, rat = _rot_wall(fric, i, pos, vel, omega, radius, wall_hist, wz,
-                                                          dt, kn, gn, kt, gt, mu)
-            if t and rat > worst:
-                worst = rat
-                wk = -2
-        else:
-            gx = gy = gz = tix = tiy = tiz = 0.0
-        wall_f[i, 0] = gx
-        wall_f[i, 1] = gy
-        wall_f[i, 2] = gz
-        wall_t[i, 0] = tix
-        wall_t[i, 1] = tiy
-        wall_t[i, 2] = tiz
-        F[i, 0] = ax + gx
-        F[i, 1] = ay + gy
-        F[i, 2] = az + gz
-        T[i, 0] = bx + tix
-        T[i, 1] = by + tiy
-        T[i, 2] = bz + tiz
-        ovr[i] = worst
-        ovk[i] = wk
-
-
-@njit(cache=True, error_model="numpy", parallel=True)
 def _forces_rot_chunks(store, fric, chunks, pos, vel, omega, radius, n_flow, params, nl_start, nl_j, hist,
                        wall_hist, pf, Fg, Tg, Fb, Tb, wall_f, wall_t, ovr, ovk):
-    """Threaded Newton-3, one chunk of rows [a, b) per thread (no races): the terms of its own
+    """Newton-3 force pass, one chunk of rows [a, b) per thread (no races): the terms of its own
     rows go straight into F, T (no other chunk writes there: partners are j > i), the terms of
     later rows j >= b into the chunk's buffers Fb[c], Tb[c], and the highest such row into
     chunks[nchunk + 1 + c] (-1: none). With rows numbered from the bottom up (dem.build) those
     are the few rows just above the chunk. _reduce_finish adds the buffers, in chunk order, to
-    the rows that have them and zeroes them. Same bytes for the same number of chunks."""
+    the rows that have them and zeroes them. Same bytes for the same number of chunks. One
+    thread is one chunk [0, n_flow): every partner is then an own row, nothing is buffered."""
     L = params[P_L]
     W = params[P_W]
     hL = 0.5 * L
@@ -775,17 +686,23 @@ def _forces_rot_chunks(store, fric, chunks, pos, vel, omega, radius, n_flow, par
 
 
 # ----------------------------------------------------------------------------- integration
+@njit(cache=True, error_model="numpy", inline="always")
+def _kick_drift_one(rot, i, pos, vel, omega, acc, alpha, dt, h):
+    """The opening half kick and the drift of particle i."""
+    for c in range(3):
+        v = vel[i, c] + h * acc[i, c]
+        vel[i, c] = v
+        pos[i, c] = pos[i, c] + dt * v
+    if rot:
+        for c in range(3):
+            omega[i, c] = omega[i, c] + h * alpha[i, c]
+
+
 @njit(cache=True, error_model="numpy", parallel=True)
 def _kick_drift(rot, pos, vel, omega, acc, alpha, n_flow, dt):
     h = 0.5 * dt
     for i in prange(n_flow):
-        for c in range(3):
-            v = vel[i, c] + h * acc[i, c]
-            vel[i, c] = v
-            pos[i, c] = pos[i, c] + dt * v
-        if rot:
-            for c in range(3):
-                omega[i, c] = omega[i, c] + h * alpha[i, c]
+        _kick_drift_one(rot, i, pos, vel, omega, acc, alpha, dt, h)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -945,12 +862,7 @@ def _reduce_finish(rot, n_flow, params, chunk_start, Fb, Tb, F, T, inv_mass, inv
             _finish_one(rot, i, fx, fy, fz, tx, ty, tz, dt, h, gx, gy, gz,
                         inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2, kick)
             if drift:
-                for c in range(3):
-                    v = vel[i, c] + h * acc[i, c]
-                    vel[i, c] = v
-                    pos[i, c] = pos[i, c] + dt * v
-                for c in range(3):
-                    omega[i, c] = omega[i, c] + h * alpha[i, c]
+                _kick_drift_one(rot, i, pos, vel, omega, acc, alpha, dt, h)
             d = disp2[i]
             if not (d < 1e300) or ovr[i] > maxov or pos[i, 2] < lostz:
                 alarms += 1
@@ -981,9 +893,11 @@ def _set_chunks(n_flow, nl_start, chunk_start):
 @njit(cache=True, error_model="numpy")
 def _forces(model, serial, store, pos, vel, omega, radius, n_flow, params, nl_start, nl_j, hist, wall_hist,
             pf, pti, ptj, touch, rev_start, rev_pair, F, T, wall_f, wall_t, ovr, ovk, chunk_start, Fb, Tb):
-    """Contact forces: serial, the totals F, T by Newton's third law; threaded, per-pair forces
-    for _gather_finish. Each particle's sum has the same terms in the same order either way
-    (pairs where it is j, ascending; its own row; the wall), so the bytes are the same."""
+    """Contact forces. Rotating models: the chunked Newton-3 pass (one chunk per thread; one
+    thread gives the totals F, T directly). Normal model: serial, the totals by Newton's third
+    law; threaded, per-pair forces for _gather_finish. Each particle's sum has the same terms in
+    the same order either way (pairs where it is j, ascending; its own row; the wall), so the
+    normal model's bytes do not depend on the thread count."""
     if model == MODEL_NORMAL:
         if serial:
             _forces_normal_serial(store, pos, vel, radius, n_flow, params, nl_start, nl_j, pf, F, wall_f, ovr, ovk)
@@ -991,12 +905,8 @@ def _forces(model, serial, store, pos, vel, omega, radius, n_flow, params, nl_st
             _forces_normal_rows(pos, vel, radius, n_flow, params, nl_start, nl_j, pf, touch, wall_f, ovr, ovk)
     else:
         fric = model == MODEL_FRICTION
-        if serial:
-            _forces_rot_serial(store, fric, pos, vel, omega, radius, n_flow, params, nl_start, nl_j, hist, wall_hist,
-                               pf, F, T, wall_f, wall_t, ovr, ovk)
-        else:
-            _forces_rot_chunks(store, fric, chunk_start, pos, vel, omega, radius, n_flow, params, nl_start, nl_j,
-                               hist, wall_hist, pf, F, T, Fb, Tb, wall_f, wall_t, ovr, ovk)
+        _forces_rot_chunks(store, fric, chunk_start, pos, vel, omega, radius, n_flow, params, nl_start, nl_j,
+                           hist, wall_hist, pf, F, T, Fb, Tb, wall_f, wall_t, ovr, ovk)
 
 
 @njit(cache=True, error_model="numpy")
@@ -1063,8 +973,7 @@ def prime(model, serial, pos, vel, omega, radius, inv_mass, inv_inertia, n_flow,
           nl_start, nl_j, hist, wall_hist, rev_start, rev_pair, pf, pti, ptj, touch, F, T,
           wall_f, wall_t, ovr, ovk, acc, alpha, x_ref, disp2, istate, info, chunk_start, Fb, Tb):
     """Forces and accelerations of the current state (no kick), before the first step."""
-    if not serial:
-        _set_chunks(n_flow, nl_start, chunk_start)
+    _set_chunks(n_flow, nl_start, chunk_start)
     _forces(model, serial, True, pos, vel, omega, radius, n_flow, params, nl_start, nl_j, hist, wall_hist,
             pf, pti, ptj, touch, rev_start, rev_pair, F, T, wall_f, wall_t, ovr, ovk, chunk_start, Fb, Tb)
     _close(model != MODEL_NORMAL, serial, n_flow, params, nl_start, pf, pti, ptj, touch, rev_start, rev_pair,
@@ -1096,8 +1005,7 @@ def run_steps(n_steps, model, serial, pos, vel, omega, radius, inv_mass, inv_ine
     rot = model != MODEL_NORMAL
     fused = rot and not serial
     half = 0.5 * params[P_SKIN]
-    if not serial:
-        _set_chunks(n_flow, nl_start, chunk_start)
+    _set_chunks(n_flow, nl_start, chunk_start)
     if fused and istate[I_DRIFTED] == 0:
         _kick_drift(rot, pos, vel, omega, acc, alpha, n_flow, dt)
         istate[I_DRIFTED] = 1
@@ -1110,8 +1018,7 @@ def run_steps(n_steps, model, serial, pos, vel, omega, radius, inv_mass, inv_ine
             istate[I_REBUILD] = 0
             istate[I_NBUILDS] += 1
             istate[I_NPAIRS] = nl_start[n_flow]
-            if not serial:
-                _set_chunks(n_flow, nl_start, chunk_start)
+            _set_chunks(n_flow, nl_start, chunk_start)
             # one drift alone must stay inside the skin
             worst = 0.0
             wi = 0

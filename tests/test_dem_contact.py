@@ -115,8 +115,10 @@ def test_tangential_spring_follows_a_rotating_pair():
         e.vel[0] = np.cross(w, -0.5 * r * u)
         e.vel[1] = np.cross(w, 0.5 * r * u)
         e.omega[:2] = w
-        K._forces_rot_serial(False, True, e.pos, e.vel, e.omega, e.radius, e.n_flow, e.params, e.nl_start,
-                             e.nl_j, e.hist, e.wall_hist, e.pf, e.F, e.T, e.wall_f, e.wall_t, e.ovr, e.ovk)
+        K._set_chunks(e.n_flow, e.nl_start, e.chunk_start)   # one chunk: the one-thread pass
+        K._forces_rot_chunks(False, True, e.chunk_start, e.pos, e.vel, e.omega, e.radius, e.n_flow, e.params,
+                             e.nl_start, e.nl_j, e.hist, e.wall_hist, e.pf, e.F, e.T, e.Fb, e.Tb, e.wall_f,
+                             e.wall_t, e.ovr, e.ovk)
     n_end = -np.array([math.cos(th), math.sin(th), 0.0])  # n = (r_0 - r_1)/|.|
     h = e.hist[0]
     expect = np.array([-delta0[1], 0.0, 0.0])             # delta0 turned a quarter about z
