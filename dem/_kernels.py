@@ -114,6 +114,8 @@ def _neigh_row(i, pos, radius, n_flow, L, W, skin, nx, ny, nz, cx, cy, cs, zmin,
     hW = 0.5 * W
     nxs = 3 if nx >= 3 else nx
     nys = 3 if ny >= 3 else ny
+    ui = np.uint64(i)
+    un = np.uint64(n_flow)
     n = 0
     for dz in range(-1, 2):
         jz = iz + dz
@@ -124,11 +126,11 @@ def _neigh_row(i, pos, radius, n_flow, L, W, skin, nx, ny, nz, cx, cy, cs, zmin,
             for a in range(nxs):
                 jx = (ix - 1 + a) % nx if nx >= 3 else a
                 cc = (jz * ny + jy) * nx + jx
-                for q in range(cstart[cc], cstart[cc + 1]):
-                    j = order[q]
-                    if j <= i and j < n_flow:
+                for q in range(np.uint64(cstart[cc]), np.uint64(cstart[cc + 1])):
+                    j = np.uint64(order[q])    # unsigned: no negative-index wrap (see _forces_rot_chunks)
+                    if j <= ui and j < un:
                         continue
-                    if j == i:
+                    if j == ui:
                         continue
                     dx = xi - pos[j, 0]
                     if dx > hL:
@@ -415,6 +417,7 @@ def _forces_normal_serial(store, pos, vel, radius, n_flow, params, nl_start, nl_
     gn = params[P_GN]
     wall = params[P_WALL] != 0.0
     wz = params[P_WALLZ]
+    un = np.uint64(n_flow)
     for i in prange(n_flow):
         F[i, 0] = 0.0
         F[i, 1] = 0.0
@@ -433,8 +436,8 @@ def _forces_normal_serial(store, pos, vel, radius, n_flow, params, nl_start, nl_
         ax = F[i, 0]
         ay = F[i, 1]
         az = F[i, 2]
-        for k in range(nl_start[i], nl_start[i + 1]):
-            j = nl_j[k]
+        for k in range(np.uint64(nl_start[i]), np.uint64(nl_start[i + 1])):
+            j = np.uint64(nl_j[k])   # unsigned: no negative-index wrap (see _forces_rot_chunks)
             t, gx, gy, gz, rat = _normal_pair(xi, yi, zi, ri, vxi, vyi, vzi, j, pos, vel, radius, L, W, hL, hW, kn, gn)
             if store:
                 pf[k, 0] = gx
@@ -444,11 +447,11 @@ def _forces_normal_serial(store, pos, vel, radius, n_flow, params, nl_start, nl_
                 continue
             if rat > worst:
                 worst = rat
-                wk = k
+                wk = np.int64(k)
             ax += gx
             ay += gy
             az += gz
-            if j < n_flow:
+            if j < un:
                 F[j, 0] -= gx
                 F[j, 1] -= gy
                 F[j, 2] -= gz
@@ -486,8 +489,8 @@ def _forces_normal_rows(pos, vel, radius, n_flow, params, nl_start, nl_j, pf, to
         vxi = vel[i, 0]
         vyi = vel[i, 1]
         vzi = vel[i, 2]
-        for k in range(nl_start[i], nl_start[i + 1]):
-            j = nl_j[k]
+        for k in range(np.uint64(nl_start[i]), np.uint64(nl_start[i + 1])):
+            j = np.uint64(nl_j[k])   # unsigned: no negative-index wrap (see _forces_rot_chunks)
             t, gx, gy, gz, rat = _normal_pair(xi, yi, zi, ri, vxi, vyi, vzi, j, pos, vel, radius, L, W, hL, hW, kn, gn)
             pf[k, 0] = gx
             pf[k, 1] = gy
@@ -495,7 +498,7 @@ def _forces_normal_rows(pos, vel, radius, n_flow, params, nl_start, nl_j, pf, to
             touch[k] = t
             if t and rat > worst:
                 worst = rat
-                wk = k
+                wk = np.int64(k)
         fz = 0.0
         if wall:
             t, fz, rat = _normal_wall(i, pos, vel, radius, kn, gn, wz)
@@ -594,11 +597,15 @@ def _forces_rot_chunks(store, fric, chunks, pos, vel, omega, radius, n_flow, par
     wall = params[P_WALL] != 0.0
     wz = params[P_WALLZ]
     nchunk = Fb.shape[0]
+    one = np.uint64(1)
+    un = np.uint64(n_flow)
     for ch in prange(nchunk):
         F = Fb[ch]
         T = Tb[ch]
-        a = chunks[ch]
-        b = chunks[ch + 1]
+        # unsigned indices: numba then skips the negative-index wrap on every array access
+        # (measured 35% of a loop like this one, issue 3)
+        a = np.uint64(chunks[ch])
+        b = np.uint64(chunks[ch + 1])
         for i in range(a, b):
             for c in range(3):
                 Fg[i, c] = 0.0
@@ -624,8 +631,8 @@ def _forces_rot_chunks(store, fric, chunks, pos, vel, omega, radius, n_flow, par
             bx = Tg[i, 0]
             by = Tg[i, 1]
             bz = Tg[i, 2]
-            for k in range(nl_start[i], nl_start[i + 1]):
-                j = nl_j[k]
+            for k in range(np.uint64(nl_start[i]), np.uint64(nl_start[i + one])):
+                j = np.uint64(nl_j[k])
                 t, gx, gy, gz, tix, tiy, tiz, tjx, tjy, tjz, rat = _rot_pair(
                     fric, xi, yi, zi, ri, vxi, vyi, vzi, wxi, wyi, wzi, j, k, pos, vel, omega, radius, hist,
                     L, W, hL, hW, dt, kn, gn, kt, gt, mu)
@@ -637,7 +644,7 @@ def _forces_rot_chunks(store, fric, chunks, pos, vel, omega, radius, n_flow, par
                     continue
                 if rat > worst:
                     worst = rat
-                    wk = k
+                    wk = np.int64(k)
                 ax += gx
                 ay += gy
                 az += gz
@@ -651,15 +658,15 @@ def _forces_rot_chunks(store, fric, chunks, pos, vel, omega, radius, n_flow, par
                     Tg[j, 0] += tjx
                     Tg[j, 1] += tjy
                     Tg[j, 2] += tjz
-                elif j < n_flow:
+                elif j < un:
                     F[j, 0] -= gx
                     F[j, 1] -= gy
                     F[j, 2] -= gz
                     T[j, 0] += tjx
                     T[j, 1] += tjy
                     T[j, 2] += tjz
-                    if j > hi:
-                        hi = j
+                    if np.int64(j) > hi:
+                        hi = np.int64(j)
             if wall:
                 t, gx, gy, gz, tix, tiy, tiz, rat = _rot_wall(fric, i, pos, vel, omega, radius, wall_hist, wz,
                                                               dt, kn, gn, kt, gt, mu)
@@ -738,12 +745,34 @@ def _finish_one(rot, i, fx, fy, fz, tx, ty, tz, dt, h, gx, gy, gz, inv_mass, inv
     disp2[i] = ex * ex + ey * ey + ez * ez
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _tally_limits(params):
+    """(max overlap, lost level, (half skin)^2) for _tally."""
+    half = 0.5 * params[P_SKIN]
+    return params[P_MAXOV], params[P_LOSTZ], half * half
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _tally(i, disp2, ovr, pos, maxov, lostz, lim):
+    """(alarm, moved) of particle i after its closing kick: alarm if _checks would flag it
+    (non-finite, overlap beyond the limit, below the lost level), else moved if the next drift
+    takes it beyond half the skin (a rebuild is due). Counted inside the closing passes so the
+    serial _checks runs only on an alarm, to find the culprit."""
+    d = disp2[i]
+    if not (d < 1e300) or ovr[i] > maxov or pos[i, 2] < lostz:
+        return 1, 0
+    if d > lim:
+        return 0, 1
+    return 0, 0
+
+
 @njit(cache=True, error_model="numpy", parallel=True)
 def _finish(rot, n_flow, params, F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2, kick):
     """Accelerations from the total forces, the closing half kick, and the next drift's displacement.
 
     disp2[i] = |x_i(next step) - x_ref_i|^2, computed exactly as _kick_drift will, decides
-    the next rebuild.
+    the next rebuild. The one-thread path: counting alarms here (_tally) was measured slower
+    than the separate serial _checks that follows it.
     """
     dt = params[P_DT]
     h = 0.5 * dt
@@ -757,13 +786,16 @@ def _finish(rot, n_flow, params, F, T, inv_mass, inv_inertia, pos, vel, omega, a
 
 @njit(cache=True, error_model="numpy", parallel=True)
 def _gather_finish(rot, n_flow, params, nl_start, pf, pti, ptj, touch, rev_start, rev_pair, wall_f, wall_t,
-                   F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2, kick):
-    """_gather and _finish in one pass over the particles (the threaded path)."""
+                   F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2, ovr, kick):
+    """_gather and _finish in one pass over the particles (the threaded path). Returns (alarms, moved)."""
     dt = params[P_DT]
     h = 0.5 * dt
     gx = params[P_GX]
     gy = params[P_GY]
     gz = params[P_GZ]
+    maxov, lostz, lim = _tally_limits(params)
+    alarms = 0
+    moved = 0
     for i in prange(n_flow):
         fx = 0.0
         fy = 0.0
@@ -807,6 +839,10 @@ def _gather_finish(rot, n_flow, params, nl_start, pf, pti, ptj, touch, rev_start
         F[i, 2] = fz
         _finish_one(rot, i, fx, fy, fz, tx, ty, tz, dt, h, gx, gy, gz,
                     inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2, kick)
+        a, m = _tally(i, disp2, ovr, pos, maxov, lostz, lim)
+        alarms += a
+        moved += m
+    return alarms, moved
 
 
 @njit(cache=True, error_model="numpy", parallel=True)
@@ -825,69 +861,111 @@ def _reduce_finish(rot, n_flow, params, chunk_start, Fb, Tb, F, T, inv_mass, inv
     gx = params[P_GX]
     gy = params[P_GY]
     gz = params[P_GZ]
-    maxov = params[P_MAXOV]
-    lostz = params[P_LOSTZ]
-    half = 0.5 * params[P_SKIN]
-    lim = half * half
+    maxov, lostz, lim = _tally_limits(params)
     nchunk = Fb.shape[0]
     alarms = 0
     moved = 0
-    # by chunk, as the force pass: each thread closes the rows it summed (they are in its cache)
-    for ch in prange(nchunk):
-        for i in range(chunk_start[ch], chunk_start[ch + 1]):
-            fx = F[i, 0]
-            fy = F[i, 1]
-            fz = F[i, 2]
-            tx = T[i, 0]
-            ty = T[i, 1]
-            tz = T[i, 2]
-            for cb in range(ch):   # the earlier chunks' terms for this row, in chunk order
-                if i > chunk_start[nchunk + 1 + cb]:
-                    continue
-                fx += Fb[cb, i, 0]
-                fy += Fb[cb, i, 1]
-                fz += Fb[cb, i, 2]
-                tx += Tb[cb, i, 0]
-                ty += Tb[cb, i, 1]
-                tz += Tb[cb, i, 2]
-                for c in range(3):
-                    Fb[cb, i, c] = 0.0
-                    Tb[cb, i, c] = 0.0
-            F[i, 0] = fx
-            F[i, 1] = fy
-            F[i, 2] = fz
-            T[i, 0] = tx
-            T[i, 1] = ty
-            T[i, 2] = tz
-            _finish_one(rot, i, fx, fy, fz, tx, ty, tz, dt, h, gx, gy, gz,
-                        inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2, kick)
-            if drift:
-                _kick_drift_one(rot, i, pos, vel, omega, acc, alpha, dt, h)
-            d = disp2[i]
-            if not (d < 1e300) or ovr[i] > maxov or pos[i, 2] < lostz:
-                alarms += 1
-            elif d > lim:
-                moved += 1
+    # by row, not by chunk: the same sums, and a plain prange over rows compiles to a loop
+    # ~1.4x faster than a loop over each chunk's rows (measured, issue 3)
+    for i in prange(n_flow):
+        fx = F[i, 0]
+        fy = F[i, 1]
+        fz = F[i, 2]
+        tx = T[i, 0]
+        ty = T[i, 1]
+        tz = T[i, 2]
+        for cb in range(nchunk - 1):   # the earlier chunks' terms for this row, in chunk order
+            if i < chunk_start[cb + 1]:
+                break
+            if i > chunk_start[nchunk + 1 + cb]:
+                continue
+            fx += Fb[cb, i, 0]
+            fy += Fb[cb, i, 1]
+            fz += Fb[cb, i, 2]
+            tx += Tb[cb, i, 0]
+            ty += Tb[cb, i, 1]
+            tz += Tb[cb, i, 2]
+            for c in range(3):
+                Fb[cb, i, c] = 0.0
+                Tb[cb, i, c] = 0.0
+        F[i, 0] = fx
+        F[i, 1] = fy
+        F[i, 2] = fz
+        T[i, 0] = tx
+        T[i, 1] = ty
+        T[i, 2] = tz
+        _finish_one(rot, i, fx, fy, fz, tx, ty, tz, dt, h, gx, gy, gz,
+                    inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2, kick)
+        if drift:
+            _kick_drift_one(rot, i, pos, vel, omega, acc, alpha, dt, h)
+        a, m = _tally(i, disp2, ovr, pos, maxov, lostz, lim)
+        alarms += a
+        moved += m
     return alarms, moved
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _min_image(d, L, hL):
+    """The periodic image of a separation d closest to 0 (|d| <= L / 2 + rounding)."""
+    if d > hL:
+        return d - L
+    if d < -hL:
+        return d + L
+    return d
+
+
+# measured cost weights of the rotating force pass (issue 3): a row ~10 ns, a listed pair that
+# does not touch ~6.5 ns, a touching pair ~44 ns (the tangential spring); in units of ~3.3 ns
+COST_ROW, COST_PAIR, COST_TOUCH = 3, 2, 11
+
+
 @njit(cache=True, error_model="numpy")
-def _set_chunks(n_flow, nl_start, chunk_start):
+def _set_chunks(n_flow, nl_start, nl_j, x_ref, pos, radius, params, chunk_start):
     """Split the rows into nchunk = (len(chunk_start) - 1) // 2 contiguous chunks of about equal
-    cost: a pair counts 2, a row 1 (its wall contact, loads and stores: measured ~10 ns a row,
-    ~20 ns a pair). chunk_start[nchunk + 1:] (each chunk's highest row above it) reset to -1."""
+    cost (COST_*): touching pairs cost most, and the dense bottom of a chute has more of them,
+    so counting listed pairs alone left the lower chunk ~30% heavier. Touching is judged at the
+    positions of the last list build (x_ref; the base does not move), so the split depends only
+    on the saved state and a resumed run splits as the uninterrupted one.
+    chunk_start[nchunk + 1:] (each chunk's highest row above it) reset to -1."""
     nchunk = (chunk_start.shape[0] - 1) // 2   # then nchunk entries for _forces_rot_chunks
-    m = 2 * nl_start[n_flow] + n_flow
     chunk_start[0] = 0
-    i = 0
-    for c in range(1, nchunk):
-        target = (m * c) // nchunk
-        while i < n_flow and 2 * nl_start[i] + i < target:
-            i += 1
-        chunk_start[c] = i
     chunk_start[nchunk] = n_flow
     for c in range(nchunk):
         chunk_start[nchunk + 1 + c] = -1
+    if nchunk == 1:
+        return
+    L = params[P_L]
+    W = params[P_W]
+    hL = 0.5 * L
+    hW = 0.5 * W
+    cost = np.empty(n_flow + 1, np.int64)   # cost[i]: rows before i
+    cost[0] = 0
+    for i in range(n_flow):
+        w = COST_ROW
+        for k in range(nl_start[i], nl_start[i + 1]):
+            j = nl_j[k]
+            if j < n_flow:
+                dx = x_ref[i, 0] - x_ref[j, 0]
+                dy = x_ref[i, 1] - x_ref[j, 1]
+                dz = x_ref[i, 2] - x_ref[j, 2]
+            else:
+                dx = x_ref[i, 0] - pos[j, 0]
+                dy = x_ref[i, 1] - pos[j, 1]
+                dz = x_ref[i, 2] - pos[j, 2]
+            dx = _min_image(dx, L, hL)
+            dy = _min_image(dy, W, hW)
+            R = radius[i] + radius[j]
+            w += COST_PAIR
+            if dx * dx + dy * dy + dz * dz < R * R:
+                w += COST_TOUCH
+        cost[i + 1] = cost[i] + w
+    m = cost[n_flow]
+    i = 0
+    for c in range(1, nchunk):
+        target = (m * c) // nchunk
+        while i < n_flow and cost[i] < target:
+            i += 1
+        chunk_start[c] = i
 
 
 @njit(cache=True, error_model="numpy")
@@ -914,17 +992,17 @@ def _close(rot, serial, n_flow, params, nl_start, pf, pti, ptj, touch, rev_start
            F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2, ovr, kick, chunk_start, Fb, Tb,
            drift=False):
     """The step's closing half kick; ``drift`` (threaded rotating models only) fuses the next
-    step's opening half kick and drift into the same pass. Returns (alarms, moved) where the
-    pass counted them (_reduce_finish), else (-1, -1): run _checks."""
+    step's opening half kick and drift into the same pass. Returns (alarms, moved) as counted
+    by the threaded passes (_tally; run _checks only when alarms > 0), or (-1, -1) from the
+    serial one: run _checks."""
     if serial:
         _finish(rot, n_flow, params, F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2, kick)
-    elif rot:
+        return -1, -1
+    if rot:
         return _reduce_finish(rot, n_flow, params, chunk_start, Fb, Tb, F, T, inv_mass, inv_inertia, pos, vel, omega,
                               acc, alpha, x_ref, disp2, ovr, kick, drift)
-    else:
-        _gather_finish(rot, n_flow, params, nl_start, pf, pti, ptj, touch, rev_start, rev_pair, wall_f, wall_t,
-                       F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2, kick)
-    return -1, -1
+    return _gather_finish(rot, n_flow, params, nl_start, pf, pti, ptj, touch, rev_start, rev_pair, wall_f, wall_t,
+                          F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2, ovr, kick)
 
 
 @njit(cache=True, error_model="numpy")
@@ -973,7 +1051,7 @@ def prime(model, serial, pos, vel, omega, radius, inv_mass, inv_inertia, n_flow,
           nl_start, nl_j, hist, wall_hist, rev_start, rev_pair, pf, pti, ptj, touch, F, T,
           wall_f, wall_t, ovr, ovk, acc, alpha, x_ref, disp2, istate, info, chunk_start, Fb, Tb):
     """Forces and accelerations of the current state (no kick), before the first step."""
-    _set_chunks(n_flow, nl_start, chunk_start)
+    _set_chunks(n_flow, nl_start, nl_j, x_ref, pos, radius, params, chunk_start)
     _forces(model, serial, True, pos, vel, omega, radius, n_flow, params, nl_start, nl_j, hist, wall_hist,
             pf, pti, ptj, touch, rev_start, rev_pair, F, T, wall_f, wall_t, ovr, ovk, chunk_start, Fb, Tb)
     _close(model != MODEL_NORMAL, serial, n_flow, params, nl_start, pf, pti, ptj, touch, rev_start, rev_pair,
@@ -1005,7 +1083,7 @@ def run_steps(n_steps, model, serial, pos, vel, omega, radius, inv_mass, inv_ine
     rot = model != MODEL_NORMAL
     fused = rot and not serial
     half = 0.5 * params[P_SKIN]
-    _set_chunks(n_flow, nl_start, chunk_start)
+    _set_chunks(n_flow, nl_start, nl_j, x_ref, pos, radius, params, chunk_start)
     if fused and istate[I_DRIFTED] == 0:
         _kick_drift(rot, pos, vel, omega, acc, alpha, n_flow, dt)
         istate[I_DRIFTED] = 1
@@ -1018,7 +1096,7 @@ def run_steps(n_steps, model, serial, pos, vel, omega, radius, inv_mass, inv_ine
             istate[I_REBUILD] = 0
             istate[I_NBUILDS] += 1
             istate[I_NPAIRS] = nl_start[n_flow]
-            _set_chunks(n_flow, nl_start, chunk_start)
+            _set_chunks(n_flow, nl_start, nl_j, x_ref, pos, radius, params, chunk_start)
             # one drift alone must stay inside the skin
             worst = 0.0
             wi = 0

@@ -115,7 +115,8 @@ def test_tangential_spring_follows_a_rotating_pair():
         e.vel[0] = np.cross(w, -0.5 * r * u)
         e.vel[1] = np.cross(w, 0.5 * r * u)
         e.omega[:2] = w
-        K._set_chunks(e.n_flow, e.nl_start, e.chunk_start)   # one chunk: the one-thread pass
+        # one chunk: the one-thread pass
+        K._set_chunks(e.n_flow, e.nl_start, e.nl_j, e.x_ref, e.pos, e.radius, e.params, e.chunk_start)
         K._forces_rot_chunks(False, True, e.chunk_start, e.pos, e.vel, e.omega, e.radius, e.n_flow, e.params,
                              e.nl_start, e.nl_j, e.hist, e.wall_hist, e.pf, e.F, e.T, e.Fb, e.Tb, e.wall_f,
                              e.wall_t, e.ovr, e.ovk)

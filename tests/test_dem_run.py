@@ -169,18 +169,23 @@ def test_a_full_neighbour_table_grows_without_changing_the_result():
 
 
 def test_threaded_step_is_the_serial_step_up_to_round_off():
-    # the threaded rotating path (chunked Newton-3, fused closing pass, rebuild after the
-    # drift) must integrate the same equations: over 3000 steps of a settling chute the two
-    # differ only by round-off, which grows but stays far below any physical scale
-    scene = dem.Scene.tiny(n_small=200)
+    # the threaded rotating path (chunked Newton-3 with per-chunk buffers, fused closing pass,
+    # rebuild after the drift) must integrate the same equations. From a landed, dense slab
+    # (chunks then share contacts: the buffers are used) the two differ only by round-off over
+    # 2000 steps, which grows but stays far below any physical scale
+    scene = dem.Scene.tiny(n_small=200).replace(start={"solid_fraction": 0.38})
     a = dem.Simulation(scene, threads=1)
+    a.step(6000)                                  # landed: a few hundred touching pairs
     b = dem.Simulation(scene, threads=2)
-    a.step(3000)
-    b.step(3000)
+    b.engine.load_state(a.engine.state_dict())
+    builds = b.engine.istate[2]
+    a.step(2000)
+    b.step(2000)
     L, W = scene.box.length, scene.box.width
     d = a.engine.wrapped_positions() - b.engine.wrapped_positions()
     d[:, 0] -= L * np.round(d[:, 0] / L)
     d[:, 1] -= W * np.round(d[:, 1] / W)
     assert np.abs(d).max() < 1e-9
     assert np.abs(a.velocities - b.velocities).max() < 1e-9
-    assert b.engine.istate[2] > 10   # the list was rebuilt many times on the way
+    assert b.engine.istate[2] > builds + 5         # the list was rebuilt on the way
+    assert b.engine.chunk_start[3] >= 0            # the lower chunk buffered terms for rows above it
