@@ -27,7 +27,9 @@ Knobs (``KNOBS``): ``dt`` (dt/t_c 1/25, 1/10; base 1/50), ``tc`` (t_c; the two o
 0.005, 0.02, 0.05 that are not the base's), ``box`` (length at the same depth),
 ``start`` (segregated; the paper base also mixed), ``model`` (normal,
 tangential-dissipation; base friction), ``seed`` (the base again from another random
-packing and base: the run-to-run spread that the block intervals do not see), and two analysis-only knobs re-analysed from the
+packing and base: the run-to-run spread that the block intervals do not see), ``depth`` (the
+reduced base only: the paper's depth, 600 small in its 10 x 5 box, three seeds, t = 1000),
+and two analysis-only knobs re-analysed from the
 base runs without new DEM: ``width`` (coarse-graining 0.25, 1.0; base 0.5) and ``window``
 (averaging over [t_s, t_s + L] from the base run's steady time t_s instead of [t_s, t_end]).
 Extra rows: ``quick`` (the ``quick`` preset as it was before this study, the three ratios) and candidate
@@ -170,6 +172,11 @@ def _base_reduced():
         Setting("tc", "0.005", {"contact.t_c": 0.005}, ratios=(2.0, 1.5, 1.1)),
         Setting("box", "20", {"box.length": 20.0, "particles.n_small": 540}, ratios=(2.0, 1.5, 1.1)),
         *(Setting("candidate", k, v) for k, v in CANDIDATES.items()),
+        # the paper's depth (5000 small in 83.3 x 5 d_s: 600 in 10 x 5, ~22 d_s deep instead of
+        # ~10), three realisations, run longer (deeper flows take longer to segregate); not a
+        # cost knob but the question whether quick's half depth changes P_s (issue 6)
+        *(Setting("depth", lab, {"particles.n_small": 600, "time.t_end": 1000.0, **extra}, ratios=(2.0, 1.5))
+          for lab, extra in (("22", {}), ("22-seed1", {"seed": 1}), ("22-seed2", {"seed": 2}))),
         Setting("width", "0.25", analysis={"width": 0.25}, dem=False),
         Setting("width", "1.0", analysis={"width": 1.0}, dem=False),
         Setting("window", "50", analysis={"window_length": 50.0}, dem=False),
@@ -200,6 +207,7 @@ POOLS = {
     "dt t_c/25 (seeds 0, 1)": {("dt", "t_c/25"), ("candidate", "dt25-seed1")},
     "dt t_c/10 (all seeds)": {("dt", "t_c/10"), ("candidate", "dt10-seed1"), ("candidate", "dt10-seed2"),
                               ("candidate", "dt10-seed3")},
+    "depth 22 d_s (seeds 0-2)": {("depth", "22"), ("depth", "22-seed1"), ("depth", "22-seed2")},
 }
 
 BASES = {"paper": _base_paper, "reduced": _base_reduced, "smoke": _base_smoke}
