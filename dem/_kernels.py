@@ -58,6 +58,16 @@ N_ISTATE = 5
 
 
 # ----------------------------------------------------------------------------- neighbour list
+@njit(cache=True, error_model="numpy", inline="always")
+def _min_image(d, L, hL):
+    """The periodic image of a separation d closest to 0 (|d| <= L / 2 + rounding)."""
+    if d > hL:
+        return d - L
+    if d < -hL:
+        return d + L
+    return d
+
+
 @njit(cache=True, error_model="numpy")
 def _cell_grid(pos, n_total, L, W, cs):
     nx = min(max(1, int(L // cs)), 256)
@@ -132,16 +142,8 @@ def _neigh_row(i, pos, radius, n_flow, L, W, skin, nx, ny, nz, cx, cy, cs, zmin,
                         continue
                     if j == ui:
                         continue
-                    dx = xi - pos[j, 0]
-                    if dx > hL:
-                        dx -= L
-                    elif dx < -hL:
-                        dx += L
-                    dy = yi - pos[j, 1]
-                    if dy > hW:
-                        dy -= W
-                    elif dy < -hW:
-                        dy += W
+                    dx = _min_image(xi - pos[j, 0], L, hL)
+                    dy = _min_image(yi - pos[j, 1], W, hW)
                     dzz = zi - pos[j, 2]
                     rc = ri + radius[j] + skin
                     if dx * dx + dy * dy + dzz * dzz < rc * rc:
@@ -305,16 +307,8 @@ def rebuild(pos, radius, n_flow, n_total, params, nl_start, nl_j, hist, rev_star
 @njit(cache=True, error_model="numpy", inline="always")
 def _geom(xi, yi, zi, ri, j, pos, radius, L, W, hL, hW):
     """Minimum-image geometry of pair (i, j), i given by its centre and radius: (touching, n, r, overlap)."""
-    dx = xi - pos[j, 0]
-    if dx > hL:
-        dx -= L
-    elif dx < -hL:
-        dx += L
-    dy = yi - pos[j, 1]
-    if dy > hW:
-        dy -= W
-    elif dy < -hW:
-        dy += W
+    dx = _min_image(xi - pos[j, 0], L, hL)
+    dy = _min_image(yi - pos[j, 1], W, hW)
     dz = zi - pos[j, 2]
     R = ri + radius[j]
     r2 = dx * dx + dy * dy + dz * dz
@@ -904,16 +898,6 @@ def _reduce_finish(rot, n_flow, params, chunk_start, Fb, Tb, F, T, inv_mass, inv
     return alarms, moved
 
 
-@njit(cache=True, error_model="numpy", inline="always")
-def _min_image(d, L, hL):
-    """The periodic image of a separation d closest to 0 (|d| <= L / 2 + rounding)."""
-    if d > hL:
-        return d - L
-    if d < -hL:
-        return d + L
-    return d
-
-
 # measured cost weights of the rotating force pass (issue 3): a row ~10 ns, a listed pair that
 # does not touch ~6.5 ns, a touching pair ~44 ns (the tangential spring); in units of ~3.3 ns
 COST_ROW, COST_PAIR, COST_TOUCH = 3, 2, 11
@@ -1148,16 +1132,8 @@ def contact_list(pos, radius, n_flow, params, nl_start, nl_j, pf, wall_f):
     for i in range(n_flow):
         for k in range(nl_start[i], nl_start[i + 1]):
             j = nl_j[k]
-            dx = pos[i, 0] - pos[j, 0]
-            if dx > hL:
-                dx -= L
-            elif dx < -hL:
-                dx += L
-            dy = pos[i, 1] - pos[j, 1]
-            if dy > hW:
-                dy -= W
-            elif dy < -hW:
-                dy += W
+            dx = _min_image(pos[i, 0] - pos[j, 0], L, hL)
+            dy = _min_image(pos[i, 1] - pos[j, 1], W, hW)
             dz = pos[i, 2] - pos[j, 2]
             R = radius[i] + radius[j]
             if dx * dx + dy * dy + dz * dz < R * R:
@@ -1172,16 +1148,8 @@ def contact_list(pos, radius, n_flow, params, nl_start, nl_j, pf, wall_f):
     for i in range(n_flow):
         for k in range(nl_start[i], nl_start[i + 1]):
             j = nl_j[k]
-            dx = pos[i, 0] - pos[j, 0]
-            if dx > hL:
-                dx -= L
-            elif dx < -hL:
-                dx += L
-            dy = pos[i, 1] - pos[j, 1]
-            if dy > hW:
-                dy -= W
-            elif dy < -hW:
-                dy += W
+            dx = _min_image(pos[i, 0] - pos[j, 0], L, hL)
+            dy = _min_image(pos[i, 1] - pos[j, 1], W, hW)
             dz = pos[i, 2] - pos[j, 2]
             R = radius[i] + radius[j]
             if dx * dx + dy * dy + dz * dz < R * R:
@@ -1253,16 +1221,8 @@ def relax_overlaps(pos, radius, n_flow, n_total, L, W, wall, wz, tol, max_iter):
                             j = order[q]
                             if j == i or (j < i and j < n_flow):
                                 continue
-                            dx = pos[i, 0] - pos[j, 0]
-                            if dx > hL:
-                                dx -= L
-                            elif dx < -hL:
-                                dx += L
-                            dy = pos[i, 1] - pos[j, 1]
-                            if dy > hW:
-                                dy -= W
-                            elif dy < -hW:
-                                dy += W
+                            dx = _min_image(pos[i, 0] - pos[j, 0], L, hL)
+                            dy = _min_image(pos[i, 1] - pos[j, 1], W, hW)
                             dz = pos[i, 2] - pos[j, 2]
                             R = radius[i] + radius[j]
                             r2 = dx * dx + dy * dy + dz * dz
