@@ -859,8 +859,9 @@ def _reduce_finish(rot, n_flow, params, chunk_start, Fb, Tb, F, T, inv_mass, inv
     nchunk = Fb.shape[0]
     alarms = 0
     moved = 0
-    # by row, not by chunk: the same sums, and a plain prange over rows compiles to a loop
-    # ~1.4x faster than a loop over each chunk's rows (measured, issue 3)
+    # by row, not by chunk: the same sums; a loop over a chunk's rows (bounds from an array)
+    # paid the negative-index wrap and ran 1.4x slower, and with unsigned indices it was no
+    # faster in the run than this (measured, issue 3)
     for i in prange(n_flow):
         fx = F[i, 0]
         fy = F[i, 1]
