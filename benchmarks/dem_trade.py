@@ -122,6 +122,13 @@ def _base_paper():
         Setting("window", "250", analysis={"window_length": 250.0}, dem=False),
         Setting("window", "500", analysis={"window_length": 500.0}, dem=False),
         Setting("window", "1000", analysis={"window_length": 1000.0}, dem=False),
+        # the quick preset as it is (four realisations), against this reference: issue 6's
+        # "every P_s within 10% of the paper preset's"; ratio 1.1 to t = 1000 as `segcal
+        # reproduce` runs it (Preset.t_end_by_ratio; a sweep uses the preset's base t_end)
+        *(Setting("quick", f"seed{k}", {"seed": k} if k else {}, ratios=(1.5, 2.0), preset="quick")
+          for k in range(4)),
+        *(Setting("quick", f"seed{k}-1.1", {"time.t_end": 1000.0, **({"seed": k} if k else {})}, ratios=(1.1,),
+                  preset="quick") for k in range(4)),
     )
     return Base("paper", "paper", scene, "the literal paper preset (Table 1 caption), t = 2000", s)
 
@@ -208,6 +215,7 @@ POOLS = {
     "dt t_c/10 (all seeds)": {("dt", "t_c/10"), ("candidate", "dt10-seed1"), ("candidate", "dt10-seed2"),
                               ("candidate", "dt10-seed3")},
     "depth 22 d_s (seeds 0-2)": {("depth", "22"), ("depth", "22-seed1"), ("depth", "22-seed2")},
+    "quick preset (seeds 0-3)": {("quick", f"seed{k}{r}") for k in range(4) for r in ("", "-1.1")},
 }
 
 BASES = {"paper": _base_paper, "reduced": _base_reduced, "smoke": _base_smoke}
