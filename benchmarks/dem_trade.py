@@ -184,6 +184,10 @@ def _base_reduced():
         # cost knob but the question whether quick's half depth changes P_s (issue 6)
         *(Setting("depth", lab, {"particles.n_small": 600, "time.t_end": 1000.0, **extra}, ratios=(2.0, 1.5))
           for lab, extra in (("22", {}), ("22-seed1", {"seed": 1}), ("22-seed2", {"seed": 2}))),
+        # and at quick's dt = t_c/10 (skin 0.3 as quick): a quick at the paper's depth, if needed
+        *(Setting("candidate", f"depth22-dt10-seed{k}",
+                  {"particles.n_small": 600, "time.t_end": 1000.0, "time.dt_over_tc": 0.1, "numerics.skin": 0.3,
+                   **({"seed": k} if k else {})}, ratios=(2.0, 1.5)) for k in range(3)),
         Setting("width", "0.25", analysis={"width": 0.25}, dem=False),
         Setting("width", "1.0", analysis={"width": 1.0}, dem=False),
         Setting("window", "50", analysis={"window_length": 50.0}, dem=False),
@@ -215,6 +219,7 @@ POOLS = {
     "dt t_c/10 (all seeds)": {("dt", "t_c/10"), ("candidate", "dt10-seed1"), ("candidate", "dt10-seed2"),
                               ("candidate", "dt10-seed3")},
     "depth 22 d_s (seeds 0-2)": {("depth", "22"), ("depth", "22-seed1"), ("depth", "22-seed2")},
+    "depth 22 d_s at dt t_c/10 (seeds 0-2)": {("candidate", f"depth22-dt10-seed{k}") for k in range(3)},
     "quick preset (seeds 0-3)": {("quick", f"seed{k}{r}") for k in range(4) for r in ("", "-1.1")},
 }
 
