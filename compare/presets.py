@@ -171,7 +171,7 @@ def _quick():
     # ~10 d_s instead of ~22 d_s), the overlap-free mixed start, t = 500 -- with dt = t_c / 10
     # (the paper: t_c / 50): the cheapest setting measured whose P_s (four realisations) is
     # within 10% of the reference (four realisations of the base) at ratios 1.1, 1.5, 2.0
-    # (-5%, +4%, -4%). Single realisations of the base differ by 8-32% (sd), so 10% is at the
+    # (-5%, +4%, -4%; -6%, +5%, -5% over the seven runs made since). Single realisations of the base differ by 8-32% (sd), so 10% is at the
     # level of the run-to-run spread. The slow small ratios run to t = 1000 (measured at 1.1
     # with dt = t_c/50: P_s +18% over t = 500, still creeping).
     base = dem.Scene.paper(
