@@ -124,7 +124,8 @@ def _base_paper():
         Setting("window", "1000", analysis={"window_length": 1000.0}, dem=False),
         # the quick preset as it is (four realisations), against this reference: issue 6's
         # "every P_s within 10% of the paper preset's"; ratio 1.1 to t = 1000 as `segcal
-        # reproduce` runs it (Preset.t_end_by_ratio; a sweep uses the preset's base t_end)
+        # reproduce` runs it (Preset.t_end_by_ratio; fixed here explicitly: these settings
+        # were written before sweeps applied it)
         *(Setting("quick", f"seed{k}", {"seed": k} if k else {}, ratios=(1.5, 2.0), preset="quick")
           for k in range(4)),
         *(Setting("quick", f"seed{k}-1.1", {"time.t_end": 1000.0, **({"seed": k} if k else {})}, ratios=(1.1,),

@@ -135,8 +135,21 @@ class SweepSpec:
     names: tuple = ()
 
     def scenes(self) -> dict:
-        """``{name: dem.Scene}`` for :func:`compare.sweep.run_sweep`, in point order."""
-        return {name: self.preset.base.replace(**_nest(p)) for name, p in zip(self.names, self.points)}
+        """``{name: dem.Scene}`` for :func:`compare.sweep.run_sweep`, in point order.
+
+        A point that sets the size ratio gets the preset's run length for that ratio
+        (``Preset.t_end_by_ratio``, as ``segcal reproduce`` runs it) unless ``time.t_end`` is
+        fixed under ``[scene]`` or swept."""
+        own_t_end = "time.t_end" in self.fixed or "time.t_end" in self.values
+        out = {}
+        for name, p in zip(self.names, self.points):
+            scene = self.preset.base.replace(**_nest(p))
+            if "particles.size_ratio" in p and not own_t_end:
+                t_end = self.preset.t_end_by_ratio.get(round(float(p["particles.size_ratio"]), 9))
+                if t_end is not None:
+                    scene = scene.replace(time={"t_end": t_end})
+            out[name] = scene
+        return out
 
     def with_preset(self, preset) -> "SweepSpec":
         """The same sweep over another base preset (re-validated)."""

@@ -9,7 +9,7 @@ import pytest
 
 import dem
 from compare.cli import main
-from compare.presets import Preset
+from compare.presets import Preset, get_preset
 from compare.sweep_spec import load_spec, parse_spec, resolve_field
 
 GRID = """
@@ -35,6 +35,17 @@ def test_grid_over_two_fields():
     assert s.particles.size_ratio == 1.5 and s.contact.mu == 0.5 and s.time.t_end == 100.0
     assert s.box == spec.preset.base.box  # the rest is the quick preset's
     assert spec.names[1] == "p001_size_ratio1.5_mu0.5"
+
+
+def test_a_size_ratio_sweep_keeps_the_presets_run_length_per_ratio():
+    # quick runs 1.1 and 1.2 to t = 1000 (Preset.t_end_by_ratio), the rest to its base t_end;
+    # a sweep runs them the same way unless time.t_end is fixed or swept
+    base_t_end = get_preset("quick").base.time.t_end
+    spec = load_spec('preset = "quick"\n[sweep]\nsize_ratio = [1.1, 2.0]\n')
+    t_end = [s.time.t_end for s in spec.scenes().values()]
+    assert t_end == [spec.preset.t_end_by_ratio[1.1], base_t_end] and t_end[0] != t_end[1]
+    fixed = load_spec('preset = "quick"\n[sweep]\nsize_ratio = [1.1, 2.0]\n[scene]\ntime.t_end = 300.0\n')
+    assert [s.time.t_end for s in fixed.scenes().values()] == [300.0, 300.0]
 
 
 def test_zip_bare_names_quoted_keys_and_mode_inside_sweep():
