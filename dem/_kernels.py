@@ -568,6 +568,17 @@ def _rot_wall(fric, i, pos, vel, omega, radius, wall_hist, wz, dt, kn, gn, kt, g
     return True, ftx, fty, fn + ftz, -aip * cx_, -aip * cy_, -aip * cz_, delta / (2.0 * ri)
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _add_reaction(F, T, j, gx, gy, gz, tjx, tjy, tjz):
+    """Newton's third law: row j gets -g and its torque of the pair (into F, T)."""
+    F[j, 0] -= gx
+    F[j, 1] -= gy
+    F[j, 2] -= gz
+    T[j, 0] += tjx
+    T[j, 1] += tjy
+    T[j, 2] += tjz
+
+
 @njit(cache=True, error_model="numpy", parallel=True)
 def _forces_rot_chunks(store, fric, chunks, pos, vel, omega, radius, n_flow, params, nl_start, nl_j, hist,
                        wall_hist, pf, Fg, Tg, Fb, Tb, wall_f, wall_t, ovr, ovk):
@@ -646,19 +657,9 @@ def _forces_rot_chunks(store, fric, chunks, pos, vel, omega, radius, n_flow, par
                 by += tiy
                 bz += tiz
                 if j < b:
-                    Fg[j, 0] -= gx
-                    Fg[j, 1] -= gy
-                    Fg[j, 2] -= gz
-                    Tg[j, 0] += tjx
-                    Tg[j, 1] += tjy
-                    Tg[j, 2] += tjz
+                    _add_reaction(Fg, Tg, j, gx, gy, gz, tjx, tjy, tjz)
                 elif j < un:
-                    F[j, 0] -= gx
-                    F[j, 1] -= gy
-                    F[j, 2] -= gz
-                    T[j, 0] += tjx
-                    T[j, 1] += tjy
-                    T[j, 2] += tjz
+                    _add_reaction(F, T, j, gx, gy, gz, tjx, tjy, tjz)
                     if np.int64(j) > hi:
                         hi = np.int64(j)
             if wall:
@@ -929,16 +930,10 @@ def _set_chunks(n_flow, nl_start, nl_j, x_ref, pos, radius, params, chunk_start)
         w = COST_ROW
         for k in range(nl_start[i], nl_start[i + 1]):
             j = nl_j[k]
-            if j < n_flow:
-                dx = x_ref[i, 0] - x_ref[j, 0]
-                dy = x_ref[i, 1] - x_ref[j, 1]
-                dz = x_ref[i, 2] - x_ref[j, 2]
-            else:
-                dx = x_ref[i, 0] - pos[j, 0]
-                dy = x_ref[i, 1] - pos[j, 1]
-                dz = x_ref[i, 2] - pos[j, 2]
-            dx = _min_image(dx, L, hL)
-            dy = _min_image(dy, W, hW)
+            pj = x_ref if j < n_flow else pos   # the base is not in x_ref (it does not move)
+            dx = _min_image(x_ref[i, 0] - pj[j, 0], L, hL)
+            dy = _min_image(x_ref[i, 1] - pj[j, 1], W, hW)
+            dz = x_ref[i, 2] - pj[j, 2]
             R = radius[i] + radius[j]
             w += COST_PAIR
             if dx * dx + dy * dy + dz * dz < R * R:
