@@ -272,7 +272,7 @@ def _add_reproduce(sub):
         ),
     )
     p.add_argument("--preset", default="quick", choices=("quick", "paper", "paper-as-run"),
-                   help="quick (default, chosen by the trade study, docs/trade.md; ~4-6 min on 2 cores), paper, paper-as-run")
+                   help="quick (default, chosen by the trade study, docs/trade.md; ~4 min on 2 cores), paper, paper-as-run")
     p.add_argument("--out", default="reproduce", help="output directory (default ./reproduce)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="existing Dask scheduler (default: a LocalCluster on this machine)")

@@ -8,15 +8,16 @@ ratios each figure shows).
 - ``quick`` (the default, the README's main job): a small, short, softer version of the
   paper's chute (its caption's contact law at t_c 0.02, a 10 x 5 d_s box, half its depth,
   dt = t_c/10), chosen by issue 7's trade study (docs/trade.md) to run the whole figure set
-  on a 2-core machine in under 15 minutes (estimated 3-6 min from the study's measured costs).
+  on a 2-core machine in under 15 minutes (measured: 3 min 52 s, docs/reproduce.md).
 - ``paper``: the paper's chute with the contact law of its Table 1 caption (r_c 0.6,
   t_c 0.005, mu 0.5), see DESIGN.md.
 - ``paper-as-run``: the paper's chute with the contact law its authors' driver ran
   (k_n = 29 N/m, gamma = 1.17e-3 kg/s, mu 0.8), see DESIGN.md.
 
 ``quick``'s values come from issue 7's trade study (docs/trade.md), whose reference is a
-reduced chute (this very scene, two realisations), not the literal ``paper`` preset (about
-87 h of one core for the study's settings, not affordable on the development machine).
+reduced chute (this scene at dt = t_c/50, four realisations), not the literal ``paper``
+preset, whose reference runs are under way; at the paper's depth the same chute gives P_s
+41-47% lower, so quick's P_s are those of a half-depth flow.
 PROVISIONAL: the run lengths of ``paper`` and ``paper-as-run`` are estimates, not measured;
 ``Preset.provisional`` says so, and ``segcal reproduce`` prints it and writes it into
 results.json.
@@ -171,8 +172,8 @@ def _quick():
     # ~10 d_s instead of ~22 d_s), the overlap-free mixed start, t = 500 -- with dt = t_c / 10
     # (the paper: t_c / 50): the cheapest setting measured whose P_s (four realisations) is
     # within 10% of the reference (four realisations of the base) at ratios 1.1, 1.5, 2.0
-    # (-5%, +4%, -4%; -6%, +5%, -5% over the seven runs made since). Single realisations of the base differ by 8-32% (sd), so 10% is at the
-    # level of the run-to-run spread. The slow small ratios run to t = 1000 (measured at 1.1
+    # (-5%, +4%, -4%; -6%, +5%, -5% over the seven runs made since). Single realisations of
+    # the base differ by 8-32% (sd), so 10% is at the level of the run-to-run spread. The slow small ratios run to t = 1000 (measured at 1.1
     # with dt = t_c/50: P_s +18% over t = 500, still creeping).
     base = dem.Scene.paper(
         2.0,
