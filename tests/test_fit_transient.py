@@ -58,13 +58,20 @@ def fitted(request):
                                **(FIT if backend == "scipy" else FIT_FIPY))
 
 
-def test_recovers_S_r_and_D_r_within_2_percent_with_covering_intervals(fitted):
+def test_recovers_S_r_and_D_r_within_2_percent_inside_their_intervals(fitted):
     phi0, fit = fitted
     assert fit.S_r == pytest.approx(S_TRUE, rel=0.02)
     assert fit.D_r == pytest.approx(D_TRUE, rel=0.02)
-    assert fit.ci95_S_r[0] <= S_TRUE <= fit.ci95_S_r[1]
-    assert fit.ci95_D_r[0] <= D_TRUE <= fit.ci95_D_r[1]
-    assert fit.ci95_peclet[0] <= S_TRUE / D_TRUE <= fit.ci95_peclet[1]
+    # the truth within 2.58 standard errors (99%) of the fit's own covariance: the 95%
+    # coverage itself is measured over 100 seeds (benchmarks/fit_transient_coverage.py); one
+    # seed at 95% is a coin that lands wrong 1 time in 20 (this phi0 = 0.5 seed covers S_r by
+    # 0.03% only), so the test asks that the interval is not grossly wrong
+    c = np.asarray(fit.covariance_log)
+    z = {"S_r": math.log(fit.S_r / S_TRUE) / math.sqrt(c[0, 0]),
+         "D_r": math.log(fit.D_r / D_TRUE) / math.sqrt(c[1, 1]),
+         "P_s": math.log(fit.peclet * D_TRUE / S_TRUE) / math.sqrt(c[0, 0] + c[1, 1] - 2 * c[0, 1])}
+    assert all(abs(v) < 2.58 for v in z.values()), z
+    assert fit.ci95_S_r[0] < fit.S_r < fit.ci95_S_r[1] and fit.ci95_D_r[0] < fit.D_r < fit.ci95_D_r[1]
     assert fit.peclet == pytest.approx(fit.S_r / fit.D_r)
     # correlated points: the honest interval is wider than the one for independent points
     assert (fit.ci95_S_r[1] - fit.ci95_S_r[0]) > (fit.ci95_iid_S_r[1] - fit.ci95_iid_S_r[0])
