@@ -162,6 +162,10 @@ CANDIDATES = {
 }
 
 
+#: The reduced base at the paper's depth with quick's dt = t_c/10 and skin 0.3: a deep quick.
+DEEP_DT10 = {"particles.n_small": 600, "time.dt_over_tc": 0.1, "numerics.skin": 0.3}
+
+
 def _base_reduced():
     s = (
         Setting("base", "reduced"),
@@ -186,9 +190,30 @@ def _base_reduced():
         *(Setting("depth", lab, {"particles.n_small": 600, "time.t_end": 1000.0, **extra}, ratios=(2.0, 1.5))
           for lab, extra in (("22", {}), ("22-seed1", {"seed": 1}), ("22-seed2", {"seed": 2}))),
         # and at quick's dt = t_c/10 (skin 0.3 as quick): a quick at the paper's depth, if needed
-        *(Setting("candidate", f"depth22-dt10-seed{k}",
-                  {"particles.n_small": 600, "time.t_end": 1000.0, "time.dt_over_tc": 0.1, "numerics.skin": 0.3,
-                   **({"seed": k} if k else {})}, ratios=(2.0, 1.5)) for k in range(3)),
+        *(Setting("candidate", f"depth22-dt10-seed{k}", {**DEEP_DT10, "time.t_end": 1000.0,
+                  **({"seed": k} if k else {})}, ratios=(2.0, 1.5)) for k in range(3)),
+        # long runs at the paper's depth: by t = 1000 the gap between the centres of mass was
+        # still growing (the steady test passed at 2.0 on a slow creep), so the same runs go on
+        # to t = 2500 (dt = t_c/50) and 3000 (dt = t_c/10), and ratio 1.1 runs to 4000
+        *(Setting("depth", f"22-long{sfx}", {"particles.n_small": 600, "time.t_end": 2500.0, **extra},
+                  ratios=(2.0, 1.5), extends=f"depth-22{sfx}")
+          for sfx, extra in (("", {}), ("-seed1", {"seed": 1}), ("-seed2", {"seed": 2}))),
+        *(Setting("candidate", f"depth22-dt10-long-seed{k}", {**DEEP_DT10, "time.t_end": 3000.0,
+                  **({"seed": k} if k else {})}, ratios=(2.0, 1.5), extends=f"candidate-depth22-dt10-seed{k}")
+          for k in range(3)),
+        *(Setting("candidate", f"depth22-dt10-1.1-seed{k}", {**DEEP_DT10, "time.t_end": 4000.0,
+                  **({"seed": k} if k else {})}, ratios=(1.1,)) for k in range(3)),
+        *(Setting("candidate", "depth22-dt10-1.1-long-seed0", {**DEEP_DT10, "time.t_end": 8000.0},
+                  ratios=(1.1,), extends="candidate-depth22-dt10-1.1-seed0"),),
+        # the same at half the box length (5 x 5 d_s, 300 small): the one knob left that could
+        # bring a deep quick inside 15 minutes
+        *(Setting("candidate", f"depth22-dt10-box5-seed{k}", {**DEEP_DT10, "particles.n_small": 300,
+                  "box.length": 5.0, "time.t_end": 3000.0, **({"seed": k} if k else {})}, ratios=(2.0, 1.5))
+          for k in range(3)),
+        # the other seven ratios at the paper's depth, one realisation each: how long each takes
+        # to get steady (the run lengths of a deep quick and of the paper preset)
+        Setting("candidate", "depth22-dt10-other-ratios", {**DEEP_DT10, "time.t_end": 3000.0},
+                ratios=(1.2, 1.3, 1.4, 1.6, 1.7, 1.8, 1.9)),
         Setting("width", "0.25", analysis={"width": 0.25}, dem=False),
         Setting("width", "1.0", analysis={"width": 1.0}, dem=False),
         Setting("window", "50", analysis={"window_length": 50.0}, dem=False),

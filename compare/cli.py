@@ -10,6 +10,9 @@ from __future__ import annotations
 import argparse
 import sys
 
+# the preset names only (compare.presets imports dem lazily)
+PRESETS = ("quick", "paper-depth", "paper", "paper-as-run")
+
 
 # --------------------------------------------------------------------------- solve
 def _add_solve(sub):
@@ -271,8 +274,9 @@ def _add_reproduce(sub):
             "did not get steady (flagged, not fitted), 4 if a run failed. See docs/reproduce.md."
         ),
     )
-    p.add_argument("--preset", default="quick", choices=("quick", "paper", "paper-as-run"),
-                   help="quick (default, chosen by the trade study, docs/trade.md; ~4 min on 2 cores), paper, paper-as-run")
+    p.add_argument("--preset", default="quick", choices=PRESETS,
+                   help="quick (default, half the paper's depth; ~4 min on 2 cores), paper-depth (the paper's "
+                        "depth in a short box, ~1 h), paper, paper-as-run; docs/reproduce.md")
     p.add_argument("--out", default="reproduce", help="output directory (default ./reproduce)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="existing Dask scheduler (default: a LocalCluster on this machine)")
@@ -317,7 +321,7 @@ def _add_sweep(sub):
     )
     p.add_argument("spec", metavar="SWEEP.toml", help="the sweep file")
     p.add_argument("--out", default=None, help="output directory (default: the file's out, else sweep-STEM)")
-    p.add_argument("--preset", default=None, choices=("quick", "paper", "paper-as-run"),
+    p.add_argument("--preset", default=None, choices=PRESETS,
                    help="base preset (default: the file's, else quick)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS", help="existing Dask scheduler")
     p.add_argument("--workers", type=int, default=None, help="LocalCluster workers (default: cores)")

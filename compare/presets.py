@@ -9,6 +9,9 @@ ratios each figure shows).
   paper's chute (its caption's contact law at t_c 0.02, a 10 x 5 d_s box, half its depth,
   dt = t_c/10), chosen by issue 7's trade study (docs/trade.md) to run the whole figure set
   on a 2-core machine in under 15 minutes (measured: 3 min 52 s, docs/reproduce.md).
+- ``paper-depth``: quick's chute at the paper's depth (600 small particles, ~22 d_s) with the
+  run lengths that depth needs (t = 3000 at ratio 2 to 8000 at 1.1): P_s within a few per
+  cent of the paper's at 1.5 and 2.0 (docs/trade.md), about an hour of DEM on 2 cores.
 - ``paper``: the paper's chute with the contact law of its Table 1 caption (r_c 0.6,
   t_c 0.005, mu 0.5), see DESIGN.md.
 - ``paper-as-run``: the paper's chute with the contact law its authors' driver ran
@@ -16,9 +19,12 @@ ratios each figure shows).
 
 ``quick``'s values come from issue 7's trade study (docs/trade.md), whose reference is a
 reduced chute (this scene at dt = t_c/50, four realisations), not the literal ``paper``
-preset, whose reference runs are under way; at the paper's depth the same chute gives P_s
-41-47% lower, so quick's P_s are those of a half-depth flow.
-PROVISIONAL: the run lengths of ``paper`` and ``paper-as-run`` are estimates, not measured;
+preset. Measured since: at the paper's depth and run long enough (t = 2500), the same chute
+gives P_s 27% lower at ratio 2 (7.07 against 9.70) and ~13% lower at 1.5, close to the
+paper's own values, so quick's P_s are those of a half-depth flow, 17-32% above the paper's
+depth; ``paper-depth`` is the setting that matches the paper, at ~16x quick's cost.
+PROVISIONAL: the run lengths of ``paper`` and ``paper-as-run`` (``PAPER_DEPTH_T_END``) are
+measured at ratios 1.5 and 2.0 in a shorter box of the paper's depth and estimated below 1.5;
 ``Preset.provisional`` says so, and ``segcal reproduce`` prints it and writes it into
 results.json.
 """
@@ -196,28 +202,58 @@ def _quick():
         snapshot_times=(5.0, 50.0, 500.0))
 
 
+#: Run lengths [sqrt(d_s/g)] at the paper's depth (~22 d_s), from the trade study's long runs
+#: (docs/trade.md, "Run length at the paper's depth": the 10 x 5 d_s chute at that depth,
+#: whose centres of mass follow the paper preset's own runs in time): P_s levels off by
+#: t ~ 2000 at ratio 2 and is still rising at 2500 at 1.5 and at 4000 at 1.1. The lengths of
+#: 1.5 and 2.0 leave a window of ~1000 after that; 1.1 and the ratios between are estimates
+#: (PROVISIONAL): 1.1 was not steady by 4000 in three runs.
+PAPER_DEPTH_T_END = {1.1: 8000.0, 1.2: 7000.0, 1.3: 6000.0, 1.4: 5000.0, 1.5: 4000.0, 1.6: 4000.0,
+                     1.7: 3500.0, 1.8: 3000.0, 1.9: 3000.0, 2.0: 3000.0}
+
+
+def _paper_depth():
+    import dem
+
+    # quick's chute at the paper's depth (600 small in 10 x 5 d_s, ~22 d_s deep) with the run
+    # lengths the long runs measured (PAPER_DEPTH_T_END; docs/trade.md): at 1.5 and 2.0 its
+    # P_s (dt = t_c/10: 6.6, 6.9) are within 1-2% of the same chute at t_c/50 and 2-6% of the
+    # paper's eq. (13); about 62 min of DEM on 2 cores (2e10 particle-steps: 0.19 s per flowing
+    # particle per 1000 time units, measured two runs at a time).
+    q = _quick()
+    base = q.base.replace(particles={"n_small": 600},
+                          time={"t_end": 3000.0, "output_interval": 5.0, "checkpoint_interval": 250.0})
+    return Preset("paper-depth", base, summary=(
+        "paper-depth (docs/trade.md): quick's chute (caption law at t_c 0.02, dt = t_c/10, 10 x 5 "
+        "d_s, mixed start) at the paper's depth, 600 small particles (~22 d_s), run lengths "
+        "t = 3000 (ratio 2) to 8000 (1.1), PROVISIONAL below 1.5"),
+        t_end_by_ratio=PAPER_DEPTH_T_END, snapshot_times=(5.0, 50.0, 1000.0))
+
+
 def _paper():
     import dem
 
-    # The caption's contact law (Scene.paper). PROVISIONAL run length: the caption's dt makes
-    # steady state (about t = 1000 at this depth, DESIGN.md) cost ~1e7 steps per run.
-    base = dem.Scene.paper(2.0, time={"t_end": 2000.0, "output_interval": 10.0, "checkpoint_interval": 50.0})
+    # The caption's contact law (Scene.paper), run lengths PAPER_DEPTH_T_END: ~3e7-8e7 steps
+    # of 5600-9500 flowing particles per run at the caption's dt.
+    base = dem.Scene.paper(2.0, time={"t_end": 3000.0, "output_interval": 10.0, "checkpoint_interval": 50.0})
     return Preset("paper", base, summary=(
         "paper (Table 1 caption): 83.3 x 5 d_s, 5000 small, r_c 0.6, t_c 0.005, mu 0.5, random "
-        "start; PROVISIONAL run length t = 2000"), snapshot_times=(1.0, 5.0, 60.0))
+        "start; run lengths t = 3000 (ratio 2) to 8000 (1.1), PROVISIONAL below 1.5"),
+        snapshot_times=(1.0, 5.0, 60.0), t_end_by_ratio=PAPER_DEPTH_T_END)
 
 
 def _paper_as_run():
     import dem
 
-    base = dem.Scene.paper_as_run(2.0)  # t_end 2000, outputs every 10
+    base = dem.Scene.paper_as_run(2.0, time={"t_end": 3000.0})  # outputs every 10
     return Preset("paper-as-run", base, summary=(
         "paper as run by its authors: 83.3 x 5 d_s, 5000 small, k_n 29 N/m, gamma 1.17e-3 kg/s "
-        "(t_c 0.0287, r_c 0.38), mu 0.8, random start; PROVISIONAL run length t = 2000"),
-        snapshot_times=(1.0, 5.0, 60.0))
+        "(t_c 0.0287, r_c 0.38), mu 0.8, random start; run lengths as paper's (measured with the "
+        "caption's law), PROVISIONAL"),
+        snapshot_times=(1.0, 5.0, 60.0), t_end_by_ratio=PAPER_DEPTH_T_END)
 
 
-_FACTORIES = {"quick": _quick, "paper": _paper, "paper-as-run": _paper_as_run}
+_FACTORIES = {"quick": _quick, "paper-depth": _paper_depth, "paper": _paper, "paper-as-run": _paper_as_run}
 PRESETS = tuple(_FACTORIES)
 
 
@@ -227,7 +263,8 @@ def preset_names() -> tuple:
 
 
 def get_preset(name) -> Preset:
-    """The preset called ``name`` (``quick``, ``paper``, ``paper-as-run``); a Preset is returned as is."""
+    """The preset called ``name`` (``quick``, ``paper-depth``, ``paper``, ``paper-as-run``); a Preset is
+    returned as is."""
     if isinstance(name, Preset):
         return name
     key = str(name).replace("_", "-")

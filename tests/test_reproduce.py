@@ -11,7 +11,7 @@ from scipy.special import erf
 
 from compare import reproduce as R
 from compare.figures import fig3_com, fig4_profiles, fig6_peclet
-from compare.presets import Preset, get_preset
+from compare.presets import Preset, get_preset, preset_names
 from continuum import steady_profile
 
 DEPTH = 10.0
@@ -209,6 +209,15 @@ def test_presets():
         assert p.base.box.length == pytest.approx(83.333, abs=0.01) and p.base.particles.n_small == 5000
     assert get_preset("paper").base.contact.t_c == 0.005
     assert get_preset("paper_as_run").base.contact.mu == 0.8
+    # the paper's depth in quick's chute, with the long runs' lengths (docs/trade.md)
+    deep = get_preset("paper-depth")
+    assert deep.provisional and deep.base.particles.n_small == 600 and deep.base.box == q.base.box
+    assert deep.base.contact == q.base.contact and deep.base.time.dt_over_tc == 0.1
+    assert deep.scene(2.0).time.t_end == 3000.0 and deep.scene(1.1).time.t_end == 8000.0
+    for name in ("paper", "paper-as-run"):
+        assert get_preset(name).t_end_by_ratio == deep.t_end_by_ratio
+    from compare.cli import PRESETS as CLI_PRESETS
+    assert CLI_PRESETS == preset_names()   # the command's choices are the presets
     with pytest.raises(ValueError, match="preset = 'fast'"):
         get_preset("fast")
     with pytest.raises(ValueError, match="particles.size_ratio"):

@@ -1,0 +1,196 @@
+"""How long a run at the paper's depth must be: P_s and the steady time against the run length.
+
+The long runs of ``dem_trade.py`` at the paper's depth (``--base reduced``: the ``depth-22*``
+and ``candidate-depth22*`` settings, 600 small particles in 10 x 5 d_s, and the 5 x 5 d_s
+box) are cut at t_end = 500, 1000, 1500, ... and analysed as `segcal reproduce` analyses a
+run that ends there (steady-state test, averaging window from the steady time to t_end, the
+eq. (7) fit; not steady: fitted over the last quarter and flagged). A run cut at T is the run
+a shorter t_end would have made: the trajectory up to T does not depend on t_end (resume
+gives the same bytes), so no new DEM is needed.
+
+It also draws the gap between the large and small centres of mass against time for those
+runs and, where they exist, for the literal ``paper`` preset's runs (``--base paper``: the
+83.3 x 5 d_s box, t_c 0.005, dt = t_c/50, random start), which checks that the reduced chute
+at the paper's depth follows the paper preset's segregation in time, not only at the end::
+
+    python benchmarks/depth_lengths.py [--out runs/trade] [--img-dir docs/img]
+
+Writes ``OUT/reduced/depth_lengths.csv``, prints the table (markdown), and draws
+``depth_lengths_com.png`` and ``depth_lengths_peclet.png`` into ``--img-dir``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import glob
+import os
+import sys
+from pathlib import Path
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+os.environ.setdefault("NUMBA_CACHE_DIR", os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", ".numba_cache"))
+
+ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
+PAPER_FIT = (7.35, 5.21)   # the paper's P_max and k of eq. (13), for reference
+CUTS = (500.0, 1000.0, 1500.0, 2000.0, 2500.0, 3000.0, 4000.0)
+
+#: run groups: label -> glob of settings under OUT/reduced (or OUT/paper for the paper preset)
+GROUPS = {
+    "deep, dt t_c/50": "reduced/depth-22-long*",
+    "deep, dt t_c/10": "reduced/candidate-depth22-dt10-long-seed*",
+    "deep 1.1, dt t_c/10": "reduced/candidate-depth22-dt10-1.1-*",
+    "deep, other ratios, dt t_c/10": "reduced/candidate-depth22-dt10-other-ratios",
+    "deep 5 x 5 box, dt t_c/10": "reduced/candidate-depth22-dt10-box5-seed*",
+    "paper preset": "paper/base",
+}
+
+
+def _runs(out: Path):
+    """(group, setting, run_dir, finished) for every run directory of the groups; of runs that
+    continue one another (``extends``: the same scene and seed, a later t_end) only the
+    longest, which holds the shorter one's trajectory."""
+    import dem
+
+    longest = {}
+    for group, pattern in GROUPS.items():
+        for setting in sorted(glob.glob(str(out / pattern))):
+            for run_dir in sorted(glob.glob(os.path.join(setting, "runs", "*"))):
+                if not os.path.exists(os.path.join(run_dir, "scene.toml")):
+                    continue
+                scene = dem.Scene.from_toml(os.path.join(run_dir, "scene.toml"))
+                key = (group, scene.replace(time={"t_end": 0.0}))
+                n = len(glob.glob(os.path.join(run_dir, "snapshots", "*.h5")))
+                if key not in longest or n > longest[key][0]:
+                    longest[key] = (n, (group, os.path.basename(setting), run_dir,
+                                        os.path.exists(os.path.join(run_dir, "sweep.json"))))
+    return [v for _, v in longest.values()]
+
+
+def _profiles(run_dir, finished, preset):
+    import dem
+
+    # a finished run has its profiles.nc (the sweep task wrote it); a running one is read as is
+    return dem.profiles(run_dir, width=preset.width, dz=preset.dz, save=finished)
+
+
+def analyse(out: Path):
+    import numpy as np
+
+    import dem
+    from compare.presets import get_preset
+    from compare.reproduce import analyse_profiles
+
+    preset = get_preset("paper")   # the analysis settings are the same in every preset
+    rows, series = [], []
+    for group, setting, run_dir, finished in _runs(out):
+        scene = dem.Scene.from_toml(os.path.join(run_dir, "scene.toml"))
+        ds = _profiles(run_dir, finished, preset)
+        t = ds.t.values
+        ratio = float(scene.particles.size_ratio)
+        series.append({"group": group, "setting": setting, "ratio": ratio, "t": t,
+                       "gap": ds["com_large"].values - ds["com_small"].values})
+        for cut in [c for c in CUTS if c <= t[-1] + 1e-9] or [float(t[-1])]:
+            part = ds.sel(t=slice(None, cut))
+            a = analyse_profiles(part, preset, size_ratio=ratio, name=setting, fit_unsteady=True).row
+            tail = part.t.values >= 0.75 * cut
+            gap = part["com_large"].values - part["com_small"].values
+            rows.append({"group": group, "setting": setting, "size_ratio": ratio, "seed": scene.seed,
+                         "t_end": cut, "run_end": float(t[-1]), "finished": finished,
+                         "peclet": a["peclet"], "peclet_ci_low": a["peclet_ci_low"],
+                         "peclet_ci_high": a["peclet_ci_high"], "steady": bool(a["steady"]),
+                         "steady_time": a["steady_time"], "status": a["status"],
+                         "gap_tail": float(np.mean(gap[tail])),
+                         "run_dir": run_dir})
+    return rows, series
+
+
+def table(rows) -> str:
+    lines = ["| group | setting | d_l/d_s | seed | cut at t_end | P_s [95%] | steady from | gap, last quarter [d_s] |",
+             "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        ci = f"[{r['peclet_ci_low']:.3g}, {r['peclet_ci_high']:.3g}]"
+        st = f"{r['steady_time']:.0f}" if r["steady"] else "not steady"
+        end = f"{r['t_end']:g}" + ("" if r["finished"] or r["t_end"] < r["run_end"] else " (running)")
+        lines.append(f"| {r['group']} | {r['setting']} | {r['size_ratio']:g} | {r['seed']} | {end} | "
+                     f"{r['peclet']:.3g} {ci} | {st} | {r['gap_tail']:.2f} |")
+    return "\n".join(lines)
+
+
+def plots(rows, series, img_dir: Path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from compare.fit import saturation_curve
+
+    ratios = sorted({s["ratio"] for s in series})
+    colours = dict(zip(GROUPS, ("k", "tab:blue", "tab:blue", "tab:green", "tab:orange", "tab:red")))
+    fig, axes = plt.subplots(1, len(ratios), figsize=(3.2 * len(ratios), 3.2), squeeze=False)
+    for ax, ratio in zip(axes[0], ratios):
+        seen = set()
+        for s in (s for s in series if s["ratio"] == ratio):
+            lab = None if s["group"] in seen else s["group"]
+            seen.add(s["group"])
+            ax.plot(s["t"], s["gap"], color=colours[s["group"]], lw=1.2 if s["group"] == "paper preset" else 0.6,
+                    label=lab)
+        ax.set_title(f"d_l/d_s = {ratio:g}", fontsize=8)
+        ax.set_xlabel("t [sqrt(d_s/g)]", fontsize=8)
+        ax.set_ylabel("COM large - COM small [d_s]", fontsize=8)
+        ax.tick_params(labelsize=7)
+        ax.legend(fontsize=5.5)
+    fig.tight_layout()
+    fig.savefig(img_dir / "depth_lengths_com.png", dpi=130)
+    plt.close(fig)
+
+    fig, axes = plt.subplots(1, len(ratios), figsize=(3.2 * len(ratios), 3.2), squeeze=False)
+    for ax, ratio in zip(axes[0], ratios):
+        by_run = {}
+        for r in (r for r in rows if r["size_ratio"] == ratio):
+            by_run.setdefault((r["group"], r["setting"]), []).append(r)
+        seen = set()
+        for (group, _), rs in by_run.items():
+            lab = None if group in seen else group
+            seen.add(group)
+            x = [r["t_end"] for r in rs]
+            ax.plot(x, [r["peclet"] for r in rs], "-", color=colours[group], lw=0.6, label=lab)
+            for r in rs:
+                ax.plot(r["t_end"], r["peclet"], "o", ms=3.5, color=colours[group],
+                        mfc=colours[group] if r["steady"] else "white")
+        ax.axhline(float(saturation_curve(ratio, *PAPER_FIT)), color="grey", ls="--", lw=0.8,
+                   label="the paper's eq. (13) fit")
+        ax.set_title(f"d_l/d_s = {ratio:g}", fontsize=8)
+        ax.set_xlabel("run cut at t_end [sqrt(d_s/g)]", fontsize=8)
+        ax.set_ylabel("P_s (zhat_f); hollow: not steady", fontsize=8)
+        ax.set_ylim(bottom=0)
+        ax.tick_params(labelsize=7)
+        ax.legend(fontsize=5.5)
+    fig.tight_layout()
+    fig.savefig(img_dir / "depth_lengths_peclet.png", dpi=130)
+    plt.close(fig)
+
+
+def main(argv=None):
+    import pandas as pd
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default=os.path.join(ROOT, "runs", "trade"))
+    ap.add_argument("--img-dir", default=os.path.join(ROOT, "docs", "img"))
+    args = ap.parse_args(argv)
+    out = Path(args.out)
+    rows, series = analyse(out)
+    if not rows:
+        raise SystemExit(f"no runs of {', '.join(GROUPS.values())} under {out}")
+    frame = pd.DataFrame(rows)
+    csv = out / "reduced" / "depth_lengths.csv"
+    frame.to_csv(csv.with_suffix(".tmp"), index=False)
+    os.replace(csv.with_suffix(".tmp"), csv)
+    print(table(rows))
+    img = Path(args.img_dir)
+    img.mkdir(parents=True, exist_ok=True)
+    plots(rows, series, img)
+    print(f"wrote {csv}, {img / 'depth_lengths_com.png'}, {img / 'depth_lengths_peclet.png'}")
+
+
+if __name__ == "__main__":
+    main()
