@@ -32,7 +32,7 @@ os.environ.setdefault("NUMBA_CACHE_DIR", os.path.join(os.path.dirname(os.path.ab
 
 ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
 PAPER_FIT = (7.35, 5.21)   # the paper's P_max and k of eq. (13), for reference
-CUTS = (500.0, 1000.0, 1500.0, 2000.0, 2500.0, 3000.0, 4000.0)
+CUTS = (500.0, 1000.0, 1500.0, 2000.0, 2500.0, 3000.0, 4000.0, 6000.0, 8000.0)
 
 #: run groups: label -> glob of settings under OUT/reduced (or OUT/paper for the paper preset)
 GROUPS = {
@@ -104,16 +104,37 @@ def analyse(out: Path):
     return rows, series
 
 
-def table(rows) -> str:
-    lines = ["| group | setting | d_l/d_s | seed | cut at t_end | P_s [95%] | steady from | gap, last quarter [d_s] |",
-             "|---|---|---|---|---|---|---|---|"]
+def table(rows, cuts=(1000.0, 1500.0, 2000.0, 2500.0, 3000.0, 4000.0, 6000.0, 8000.0)) -> str:
+    """One line per run of the reduced chute: P_s cut at each t_end (``*``: not steady there),
+    the steady time and the mean gap over the last quarter at the last cut (markdown)."""
+    by_run = {}
     for r in rows:
-        ci = f"[{r['peclet_ci_low']:.3g}, {r['peclet_ci_high']:.3g}]"
-        st = f"{r['steady_time']:.0f}" if r["steady"] else "not steady"
-        end = f"{r['t_end']:g}" + ("" if r["finished"] or r["t_end"] < r["run_end"] else " (running)")
-        lines.append(f"| {r['group']} | {r['setting']} | {r['size_ratio']:g} | {r['seed']} | {end} | "
-                     f"{r['peclet']:.3g} {ci} | {st} | {r['gap_tail']:.2f} |")
+        if r["group"] == "paper preset":   # stopped at t < 1000: in the plots only
+            continue
+        by_run.setdefault((r["group"], r["setting"], r["size_ratio"]), []).append(r)
+    head = ["d_l/d_s", "runs", "seed"] + [f"to {c:g}" for c in cuts] + ["steady from (last cut)", "gap, last quarter [d_s]"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for (group, _, ratio), rs in sorted(by_run.items(), key=lambda kv: (kv[0][2], kv[0][0], kv[1][0]["seed"])):
+        at = {r["t_end"]: r for r in rs}
+        last = max(rs, key=lambda r: r["t_end"])
+        cells = [f"{at[c]['peclet']:.3g}" + ("" if at[c]["steady"] else "*") if c in at else "" for c in cuts]
+        if not last["finished"] and last["t_end"] >= last["run_end"]:
+            cells[-1] = (cells[-1] + " " if cells[-1] else "") + f"(running, at {last['run_end']:g})"
+        st = f"{last['steady_time']:.0f}" if last["steady"] else "not steady"
+        lines.append(f"| {ratio:g} | {group} | {last['seed']} | " + " | ".join(cells)
+                     + f" | {st} | {last['gap_tail']:.2f} |")
     return "\n".join(lines)
+
+
+def _grid(plt, n, cols=5):
+    """A figure of n panels, at most ``cols`` a row; the unused panels hidden."""
+    rows = -(-n // cols)
+    c = min(n, cols)
+    fig, axes = plt.subplots(rows, c, figsize=(3.2 * c, 3.0 * rows), squeeze=False)
+    flat = list(axes.ravel())
+    for ax in flat[n:]:
+        ax.set_visible(False)
+    return fig, flat[:n]
 
 
 def plots(rows, series, img_dir: Path):
@@ -126,8 +147,8 @@ def plots(rows, series, img_dir: Path):
 
     ratios = sorted({s["ratio"] for s in series})
     colours = dict(zip(GROUPS, ("k", "tab:blue", "tab:blue", "tab:green", "tab:orange", "tab:red")))
-    fig, axes = plt.subplots(1, len(ratios), figsize=(3.2 * len(ratios), 3.2), squeeze=False)
-    for ax, ratio in zip(axes[0], ratios):
+    fig, axes = _grid(plt, len(ratios))
+    for ax, ratio in zip(axes, ratios):
         seen = set()
         for s in (s for s in series if s["ratio"] == ratio):
             lab = None if s["group"] in seen else s["group"]
@@ -143,8 +164,8 @@ def plots(rows, series, img_dir: Path):
     fig.savefig(img_dir / "depth_lengths_com.png", dpi=130)
     plt.close(fig)
 
-    fig, axes = plt.subplots(1, len(ratios), figsize=(3.2 * len(ratios), 3.2), squeeze=False)
-    for ax, ratio in zip(axes[0], ratios):
+    fig, axes = _grid(plt, len(ratios))
+    for ax, ratio in zip(axes, ratios):
         by_run = {}
         for r in (r for r in rows if r["size_ratio"] == ratio):
             by_run.setdefault((r["group"], r["setting"]), []).append(r)

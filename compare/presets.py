@@ -11,7 +11,7 @@ ratios each figure shows).
   on a 2-core machine in under 15 minutes (measured: 3 min 52 s, docs/reproduce.md).
 - ``paper-depth``: quick's chute at the paper's depth (600 small particles, ~22 d_s) with the
   run lengths that depth needs (t = 3000 at ratio 2 to 8000 at 1.1): P_s within a few per
-  cent of the paper's at 1.5 and 2.0 (docs/trade.md), about an hour of DEM on 2 cores.
+  cent of the paper's at 1.5 and 2.0 (docs/trade.md), 30-60 minutes of DEM on 2 cores.
 - ``paper``: the paper's chute with the contact law of its Table 1 caption (r_c 0.6,
   t_c 0.005, mu 0.5), see DESIGN.md.
 - ``paper-as-run``: the paper's chute with the contact law its authors' driver ran
@@ -20,9 +20,9 @@ ratios each figure shows).
 ``quick``'s values come from issue 7's trade study (docs/trade.md), whose reference is a
 reduced chute (this scene at dt = t_c/50, four realisations), not the literal ``paper``
 preset. Measured since: at the paper's depth and run long enough (t = 2500), the same chute
-gives P_s 27% lower at ratio 2 (7.07 against 9.70) and ~13% lower at 1.5, close to the
-paper's own values, so quick's P_s are those of a half-depth flow, 17-32% above the paper's
-depth; ``paper-depth`` is the setting that matches the paper, at ~16x quick's cost.
+gives P_s 27% lower at ratio 2 (7.07 against 9.70) and 11% lower at 1.5, close to the
+paper's own values, so quick's P_s are those of a half-depth flow, 13-32% above the paper's
+depth; ``paper-depth`` is the setting that matches the paper, at 8-16x quick's cost.
 PROVISIONAL: the run lengths of ``paper`` and ``paper-as-run`` (``PAPER_DEPTH_T_END``) are
 measured at ratios 1.5 and 2.0 in a shorter box of the paper's depth and estimated below 1.5;
 ``Preset.provisional`` says so, and ``segcal reproduce`` prints it and writes it into
@@ -205,11 +205,11 @@ def _quick():
 #: Run lengths [sqrt(d_s/g)] at the paper's depth (~22 d_s), from the trade study's long runs
 #: (docs/trade.md, "Run length at the paper's depth": the 10 x 5 d_s chute at that depth,
 #: whose centres of mass follow the paper preset's own runs in time): P_s levels off by
-#: t ~ 2000 at ratio 2 and is still rising at 2500 at 1.5 and at 4000 at 1.1. The lengths of
-#: 1.5 and 2.0 leave a window of ~1000 after that; 1.1 and the ratios between are estimates
-#: (PROVISIONAL): 1.1 was not steady by 4000 in three runs.
-PAPER_DEPTH_T_END = {1.1: 8000.0, 1.2: 7000.0, 1.3: 6000.0, 1.4: 5000.0, 1.5: 4000.0, 1.6: 4000.0,
-                     1.7: 3500.0, 1.8: 3000.0, 1.9: 3000.0, 2.0: 3000.0}
+#: t ~ 1500-2000 at ratios 1.6-2.0 and ~2500 at 1.4 and 1.5, leaving a window of 1000 or
+#: more; it is still rising at 3000 at 1.2 and 1.3 and at 4000 at 1.1 (one run at 1.1 was steady
+#: from 5232, P_s 2.90, by 8000), so the lengths of 1.1-1.3 are estimates (PROVISIONAL).
+PAPER_DEPTH_T_END = {1.1: 8000.0, 1.2: 7000.0, 1.3: 6000.0, 1.4: 4000.0, 1.5: 4000.0, 1.6: 3500.0,
+                     1.7: 3000.0, 1.8: 3000.0, 1.9: 3000.0, 2.0: 3000.0}
 
 
 def _paper_depth():
@@ -217,9 +217,9 @@ def _paper_depth():
 
     # quick's chute at the paper's depth (600 small in 10 x 5 d_s, ~22 d_s deep) with the run
     # lengths the long runs measured (PAPER_DEPTH_T_END; docs/trade.md): at 1.5 and 2.0 its
-    # P_s (dt = t_c/10: 6.6, 6.9) are within 1-2% of the same chute at t_c/50 and 2-6% of the
-    # paper's eq. (13); about 62 min of DEM on 2 cores (2e10 particle-steps: 0.19 s per flowing
-    # particle per 1000 time units, measured two runs at a time).
+    # P_s (dt = t_c/10, three seeds: 6.63, 7.20) are within 1-2% of the same chute at t_c/50
+    # and 1-3% of the paper's eq. (13); 30-60 min of DEM on 2 cores (1.9e10 particle-steps at
+    # 2.6-3.4e6/s a run, two or three at a time, or 5-6e6/s a run alone).
     q = _quick()
     base = q.base.replace(particles={"n_small": 600},
                           time={"t_end": 3000.0, "output_interval": 5.0, "checkpoint_interval": 250.0})
