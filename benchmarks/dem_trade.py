@@ -28,7 +28,9 @@ Knobs (``KNOBS``): ``dt`` (dt/t_c 1/25, 1/10; base 1/50), ``tc`` (t_c; the two o
 ``start`` (segregated; the paper base also mixed), ``model`` (normal,
 tangential-dissipation; base friction), ``seed`` (the base again from another random
 packing and base: the run-to-run spread that the block intervals do not see), ``depth`` (the
-reduced base only: the paper's depth, 600 small in its 10 x 5 box, three seeds, t = 1000),
+reduced base only: the paper's depth, 600 small in its 10 x 5 box, three seeds, t = 1000;
+the ``depth-22-long*`` and ``candidate-depth22-*`` settings run that depth to t = 2500-8000,
+and ``benchmarks/depth_lengths.py`` reads P_s against run length from them),
 and two analysis-only knobs re-analysed from the
 base runs without new DEM: ``width`` (coarse-graining 0.25, 1.0; base 0.5) and ``window``
 (averaging over [t_s, t_s + L] from the base run's steady time t_s instead of [t_s, t_end]).
