@@ -217,15 +217,18 @@ def _paper_depth():
 
     # quick's chute at the paper's depth (600 small in 10 x 5 d_s, ~22 d_s deep) with the run
     # lengths the long runs measured (PAPER_DEPTH_T_END; docs/trade.md): at 1.5 and 2.0 its
-    # P_s (dt = t_c/10, three seeds: 6.63, 7.20) are within 1-2% of the same chute at t_c/50
+    # P_s (dt = t_c/10, skin 0.3, three seeds: 6.63, 7.20) are within 1-2% of the chute at t_c/50
     # and 1-3% of the paper's eq. (13); 30-60 min of DEM on 2 cores (1.9e10 particle-steps at
     # 2.6-3.4e6/s a run, two or three at a time, or 5-6e6/s a run alone).
+    # Skin 0.5 d_s instead of quick's 0.3 (the widest the 5 d_s box allows at ratio 2): the deep
+    # flow is fast and with 0.3 the list was rebuilt every 15-20 steps, every 9 late in a run;
+    # 0.5 is 2-12% faster fresh and 21% at t = 3000 (docs/dem.md). Only the list changes.
     q = _quick()
-    base = q.base.replace(particles={"n_small": 600},
+    base = q.base.replace(particles={"n_small": 600}, numerics={"skin": 0.5},
                           time={"t_end": 3000.0, "output_interval": 5.0, "checkpoint_interval": 250.0})
     return Preset("paper-depth", base, summary=(
         "paper-depth (docs/trade.md): quick's chute (caption law at t_c 0.02, dt = t_c/10, 10 x 5 "
-        "d_s, mixed start) at the paper's depth, 600 small particles (~22 d_s), run lengths "
+        "d_s, mixed start; list skin 0.5) at the paper's depth, 600 small particles (~22 d_s), run lengths "
         "t = 3000 (ratio 2) to 8000 (1.1), PROVISIONAL below 1.5"),
         t_end_by_ratio=PAPER_DEPTH_T_END, snapshot_times=(5.0, 50.0, 1000.0))
 
