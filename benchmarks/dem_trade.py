@@ -205,8 +205,8 @@ def _base_reduced():
           for k in range(3)),
         *(Setting("candidate", f"depth22-dt10-1.1-seed{k}", {**DEEP_DT10, "time.t_end": 4000.0,
                   **({"seed": k} if k else {})}, ratios=(1.1,)) for k in range(3)),
-        *(Setting("candidate", "depth22-dt10-1.1-long-seed0", {**DEEP_DT10, "time.t_end": 8000.0},
-                  ratios=(1.1,), extends="candidate-depth22-dt10-1.1-seed0"),),
+        Setting("candidate", "depth22-dt10-1.1-long-seed0", {**DEEP_DT10, "time.t_end": 8000.0},
+                ratios=(1.1,), extends="candidate-depth22-dt10-1.1-seed0"),
         # the same at half the box length (5 x 5 d_s, 300 small): the one knob left that could
         # bring a deep quick inside 15 minutes
         *(Setting("candidate", f"depth22-dt10-box5-seed{k}", {**DEEP_DT10, "particles.n_small": 300,

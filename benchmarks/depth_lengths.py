@@ -46,7 +46,7 @@ GROUPS = {
 
 
 def _runs(out: Path):
-    """(group, setting, run_dir, finished) for every run directory of the groups; of runs that
+    """(group, setting, run_dir, finished, scene) for every run directory of the groups; of runs that
     continue one another (``extends``: the same scene and seed, a later t_end) only the
     longest, which holds the shorter one's trajectory."""
     import dem
@@ -62,7 +62,7 @@ def _runs(out: Path):
                 n = len(glob.glob(os.path.join(run_dir, "snapshots", "*.h5")))
                 if key not in longest or n > longest[key][0]:
                     longest[key] = (n, (group, os.path.basename(setting), run_dir,
-                                        os.path.exists(os.path.join(run_dir, "sweep.json"))))
+                                        os.path.exists(os.path.join(run_dir, "sweep.json")), scene))
     return [v for _, v in longest.values()]
 
 
@@ -76,24 +76,21 @@ def _profiles(run_dir, finished, preset):
 def analyse(out: Path):
     import numpy as np
 
-    import dem
     from compare.presets import get_preset
     from compare.reproduce import analyse_profiles
 
     preset = get_preset("paper")   # the analysis settings are the same in every preset
     rows, series = [], []
-    for group, setting, run_dir, finished in _runs(out):
-        scene = dem.Scene.from_toml(os.path.join(run_dir, "scene.toml"))
+    for group, setting, run_dir, finished, scene in _runs(out):
         ds = _profiles(run_dir, finished, preset)
         t = ds.t.values
+        gap = ds["com_large"].values - ds["com_small"].values
         ratio = float(scene.particles.size_ratio)
-        series.append({"group": group, "setting": setting, "ratio": ratio, "t": t,
-                       "gap": ds["com_large"].values - ds["com_small"].values})
+        series.append({"group": group, "setting": setting, "ratio": ratio, "t": t, "gap": gap})
         for cut in [c for c in CUTS if c <= t[-1] + 1e-9] or [float(t[-1])]:
             part = ds.sel(t=slice(None, cut))
             a = analyse_profiles(part, preset, size_ratio=ratio, name=setting, fit_unsteady=True).row
-            tail = part.t.values >= 0.75 * cut
-            gap = part["com_large"].values - part["com_small"].values
+            tail = (t >= 0.75 * cut) & (t <= cut)
             rows.append({"group": group, "setting": setting, "size_ratio": ratio, "seed": scene.seed,
                          "t_end": cut, "run_end": float(t[-1]), "finished": finished,
                          "peclet": a["peclet"], "peclet_ci_low": a["peclet_ci_low"],

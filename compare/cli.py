@@ -10,8 +10,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-# the preset names only (compare.presets imports dem lazily)
-PRESETS = ("quick", "paper-depth", "paper", "paper-as-run")
+from compare.presets import PRESETS  # cheap: compare.presets imports dem only when a preset is built
 
 
 # --------------------------------------------------------------------------- solve
