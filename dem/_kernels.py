@@ -6,8 +6,10 @@ Particles are stored flowing first (indices ``0 .. n_flow-1``), then the fixed b
 Neighbour list: a half list in CSR form by the flowing particle ``i``: row ``i`` holds the
 ``j > i`` (flowing) or fixed ``j`` within ``r_i + r_j + skin`` (minimum image in x and y),
 built from a cell grid and rebuilt when a particle would move more than ``skin / 2`` from
-where it was at the last build. The tangential spring ``delta_t`` of each pair (``hist``) is
-carried over to the new list by looking the pair up in the old one.
+where it was at the last build, displacements measured against the flow's mean shear profile
+(``_set_frame``: exact, and a few times fewer builds in a chute). The tangential spring
+``delta_t`` of each pair (``hist``) is carried over to the new list by looking the pair up in
+the old one.
 
 Forces on the pair (i, j), normal n = (r_i - r_j) / |r_i - r_j|, overlap delta (section 2)::
 
@@ -53,8 +55,15 @@ MODEL_NORMAL, MODEL_TDISS, MODEL_FRICTION = 0, 1, 2
 P_DT, P_KN, P_GN, P_KT, P_GT, P_MU, P_L, P_W, P_GX, P_GY, P_GZ, P_SKIN, P_WALL, P_WALLZ, P_MAXOV, P_LOSTZ = range(16)
 N_PARAMS = 16
 # istate (int64 array) layout
-I_STEP, I_REBUILD, I_NBUILDS, I_NPAIRS, I_DRIFTED = range(5)   # I_DRIFTED: next step's drift already done
-N_ISTATE = 5
+# I_DRIFTED: the next step's drift is already done; I_SINCE: drifts since the last list build
+I_STEP, I_REBUILD, I_NBUILDS, I_NPAIRS, I_DRIFTED, I_SINCE = range(6)
+N_ISTATE = 6
+# frame (float64 array): the reference velocity u(z) = (a_x + b_x z, a_y + b_y z) the rebuild test
+# measures displacements against (see rebuild), its bound on the base particles' |u| (F_UB), and
+# |b| (2 r_max + skin) (F_SPAN); F_TAU, F_LIM: the next drift's time since the build and the
+# squared displacement allowed then, set by run_steps before each closing pass
+F_AX, F_AY, F_BX, F_BY, F_UB, F_SPAN, F_TAU, F_LIM = range(8)
+N_FRAME = 8
 
 
 # ----------------------------------------------------------------------------- neighbour list
@@ -66,6 +75,13 @@ def _min_image(d, L, hL):
     if d < -hL:
         return d + L
     return d
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _min_image_select(d, L, hL):
+    """_min_image without branches (selects): where the wrap is a coin toss, as for every
+    candidate of a list build across a narrow box, a branch mispredicts half the time."""
+    return d - L * (d > hL) + L * (d < -hL)
 
 
 @njit(cache=True, error_model="numpy")
@@ -108,77 +124,105 @@ def _cell_sort(pos, n_total, nx, ny, nz, cx, cy, cs, zmin):
     return cell_of, counts, order
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _scan(i, xi, yi, zi, ri, q0, q1, shx, shy, minx, miny, cpos, order, n_flow, L, W, hL, hW, skin,
+          out, write, base, cap, n):
+    """The candidates q0 .. q1 - 1 (cell order) of row i: the j > i (flowing) or fixed j within
+    r_i + r_j + skin. Image shifts shx, shy (or the minimum image where minx, miny). Returns n."""
+    for q in range(q0, q1):
+        j = order[q]
+        dx = xi - (cpos[q, 0] + shx)
+        if minx:
+            dx = _min_image_select(dx, L, hL)
+        dy = yi - (cpos[q, 1] + shy)
+        if miny:
+            dy = _min_image_select(dy, W, hW)
+        dz = zi - cpos[q, 2]
+        rc = ri + cpos[q, 3] + skin
+        # one rarely-taken branch: "j > i" alone is a coin toss in cell order (measured 3x slower)
+        if (dx * dx + dy * dy + dz * dz < rc * rc) and (j > i or j >= n_flow):
+            if write and n < cap:
+                out[base + n] = j
+            n += 1
+    return n
+
+
 @njit(cache=True, error_model="numpy")
-def _neigh_row(i, pos, radius, n_flow, L, W, skin, nx, ny, nz, cx, cy, cs, zmin,
-               cell_of, cstart, order, out, write, base, cap):
-    """Count (write=False) or write (write=True, from out[base]) the row of particle i."""
-    c = cell_of[i]
-    ix = c % nx
-    iy = (c // nx) % ny
-    iz = c // (nx * ny)
-    xi = pos[i, 0]
-    yi = pos[i, 1]
-    zi = pos[i, 2]
+def _neigh_row(i, wx, radius, cell_i, cpos, order, cstart, n_flow, L, W, skin, rmax, nx, ny, nz, cx, cy, cz,
+               out, write, base, cap):
+    """Count (write=False) or write (write=True, from out[base]) the row of particle i.
+
+    Cells are about half the smallest pair's reach, and each particle scans only the cells its
+    own reach r_i + r_max + skin can touch: with cells of the largest pair's reach a small
+    particle among large ones scanned ~20 candidates per neighbour and the list build cost as
+    much as ~18 steps (issue 3). A run of cells along x is one contiguous range of ``cpos``
+    (particles in cell order: x, y, z, r), scanned in one go with its periodic image shift.
+    """
+    ix = cell_i % nx
+    iy = (cell_i // nx) % ny
+    iz = cell_i // (nx * ny)
+    xi = wx[i, 0]
+    yi = wx[i, 1]
+    zi = wx[i, 2]
     ri = radius[i]
+    reach = ri + rmax + skin
     hL = 0.5 * L
     hW = 0.5 * W
-    nxs = 3 if nx >= 3 else nx
-    nys = 3 if ny >= 3 else ny
-    ui = np.uint64(i)
-    un = np.uint64(n_flow)
+    sx = int(math.ceil(reach / cx))
+    sy = int(math.ceil(reach / cy))
+    sz = int(math.ceil(reach / cz))
+    allx = 2 * sx + 1 >= nx      # the stencil spans the axis: every cell once, minimum image
+    ally = 2 * sy + 1 >= ny
+    y0 = 0 if ally else iy - sy
+    ny_s = ny if ally else 2 * sy + 1
+    x0 = 0 if allx else ix - sx
+    x1 = nx - 1 if allx else ix + sx      # inclusive, may lie outside 0 .. nx - 1 by one period
     n = 0
-    for dz in range(-1, 2):
-        jz = iz + dz
-        if jz < 0 or jz >= nz:
-            continue
-        for b in range(nys):
-            jy = (iy - 1 + b) % ny if ny >= 3 else b
-            for a in range(nxs):
-                jx = (ix - 1 + a) % nx if nx >= 3 else a
-                cc = (jz * ny + jy) * nx + jx
-                for q in range(np.uint64(cstart[cc]), np.uint64(cstart[cc + 1])):
-                    j = np.uint64(order[q])    # unsigned: no negative-index wrap (see _forces_rot_chunks)
-                    if j <= ui and j < un:
-                        continue
-                    if j == ui:
-                        continue
-                    dx = _min_image(xi - pos[j, 0], L, hL)
-                    dy = _min_image(yi - pos[j, 1], W, hW)
-                    dzz = zi - pos[j, 2]
-                    rc = ri + radius[j] + skin
-                    if dx * dx + dy * dy + dzz * dzz < rc * rc:
-                        if write and n < cap:
-                            out[base + n] = j
-                        n += 1
+    for jz in range(max(iz - sz, 0), min(iz + sz, nz - 1) + 1):
+        for b in range(ny_s):
+            jy = y0 + b
+            shy = 0.0
+            if jy < 0:
+                jy += ny
+                shy = -W
+            elif jy >= ny:
+                jy -= ny
+                shy = W
+            row = (jz * ny + jy) * nx
+            if x0 < 0:           # cells x0 + nx .. nx - 1 are images at x - L, then 0 .. x1
+                n = _scan(i, xi, yi, zi, ri, cstart[row + x0 + nx], cstart[row + nx], -L, shy, False, ally,
+                          cpos, order, n_flow, L, W, hL, hW, skin, out, write, base, cap, n)
+                n = _scan(i, xi, yi, zi, ri, cstart[row], cstart[row + x1 + 1], 0.0, shy, False, ally,
+                          cpos, order, n_flow, L, W, hL, hW, skin, out, write, base, cap, n)
+            elif x1 >= nx:       # x0 .. nx - 1, then 0 .. x1 - nx as images at x + L
+                n = _scan(i, xi, yi, zi, ri, cstart[row + x0], cstart[row + nx], 0.0, shy, False, ally,
+                          cpos, order, n_flow, L, W, hL, hW, skin, out, write, base, cap, n)
+                n = _scan(i, xi, yi, zi, ri, cstart[row], cstart[row + x1 - nx + 1], L, shy, False, ally,
+                          cpos, order, n_flow, L, W, hL, hW, skin, out, write, base, cap, n)
+            else:
+                n = _scan(i, xi, yi, zi, ri, cstart[row + x0], cstart[row + x1 + 1], 0.0, shy, allx, ally,
+                          cpos, order, n_flow, L, W, hL, hW, skin, out, write, base, cap, n)
     return n
 
 
 @njit(cache=True, error_model="numpy", parallel=True)
-def _count_rows(pos, radius, n_flow, L, W, skin, nx, ny, nz, cx, cy, cs, zmin, cell_of, cstart, order, counts):
-    dummy = np.empty(0, np.int64)
-    for i in prange(n_flow):
-        counts[i] = _neigh_row(i, pos, radius, n_flow, L, W, skin, nx, ny, nz, cx, cy, cs, zmin,
-                               cell_of, cstart, order, dummy, False, 0, 0)
-
-
-@njit(cache=True, error_model="numpy", parallel=True)
-def _fill_rows(pos, radius, n_flow, L, W, skin, nx, ny, nz, cx, cy, cs, zmin, cell_of, cstart, order,
+def _fill_rows(wx, radius, cell_of, cpos, order, cstart, n_flow, L, W, skin, rmax, nx, ny, nz, cx, cy, cz,
                nl_start, nl_j):
     for i in prange(n_flow):
-        _neigh_row(i, pos, radius, n_flow, L, W, skin, nx, ny, nz, cx, cy, cs, zmin,
-                   cell_of, cstart, order, nl_j, True, nl_start[i], 1 << 62)
+        _neigh_row(i, wx, radius, cell_of[i], cpos, order, cstart, n_flow, L, W, skin, rmax, nx, ny, nz,
+                   cx, cy, cz, nl_j, True, nl_start[i], 1 << 62)
 
 
 ROW_BUF = 48
 
 
 @njit(cache=True, error_model="numpy", parallel=True)
-def _rows_to_buf(pos, radius, n_flow, L, W, skin, nx, ny, nz, cx, cy, cs, zmin, cell_of, cstart, order,
+def _rows_to_buf(wx, radius, cell_of, cpos, order, cstart, n_flow, L, W, skin, rmax, nx, ny, nz, cx, cy, cz,
                  counts, buf):
     """One pass: each row into buf[i] (up to ROW_BUF entries) and its full length into counts."""
     for i in prange(n_flow):
-        counts[i] = _neigh_row(i, pos, radius, n_flow, L, W, skin, nx, ny, nz, cx, cy, cs, zmin,
-                               cell_of, cstart, order, buf[i], True, 0, buf.shape[1])
+        counts[i] = _neigh_row(i, wx, radius, cell_of[i], cpos, order, cstart, n_flow, L, W, skin, rmax,
+                               nx, ny, nz, cx, cy, cz, buf[i], True, 0, buf.shape[1])
 
 
 @njit(cache=True, error_model="numpy", parallel=True)
@@ -229,20 +273,22 @@ def _build_reverse(n_flow, nl_start, nl_j, rev_start, rev_pair):
 
 
 @njit(cache=True, error_model="numpy")
-def rebuild(pos, radius, n_flow, n_total, params, nl_start, nl_j, hist, rev_start, rev_pair,
-            scratch_start, scratch_j, scratch_hist, x_ref, carry, info):
-    """Rebuild the neighbour list from the current positions (wrapping them into the box).
+def rebuild(pos, vel, radius, n_flow, n_total, params, nl_start, nl_j, hist, rev_start, rev_pair,
+            scratch_start, scratch_j, scratch_hist, x_ref, frame, carry, info):
+    """Rebuild the neighbour list from the current positions (wrapping them into the box), and
+    the reference frame of the next rebuild test (_set_frame).
 
     Returns OK, or TABLE_FULL (nothing modified; ``info[0]`` = entries needed).
     """
     L = params[P_L]
     W = params[P_W]
     skin = params[P_SKIN]
-    rmax = 0.0
+    rmax = radius[0]
+    rmin = radius[0]
     for i in range(n_total):
-        if radius[i] > rmax:
-            rmax = radius[i]
-    cs = 2.0 * rmax + skin
+        rmax = max(rmax, radius[i])
+        rmin = min(rmin, radius[i])
+    cs = 0.5 * (rmin + rmax + skin)   # half the smallest reach: see _neigh_row
     # wrap into the box first on a copy of x, y (nothing is modified before the count succeeds)
     wx = np.empty((n_total, 3))
     for i in range(n_total):
@@ -256,10 +302,27 @@ def rebuild(pos, radius, n_flow, n_total, params, nl_start, nl_j, hist, rev_star
         wx[i, 1] = y
         wx[i, 2] = pos[i, 2]
     nx, ny, nz, cx, cy, zmin = _cell_grid(wx, n_total, L, W, cs)
+    # an axis that even the smallest reach spans is not split: its cells would all be scanned
+    # anyway, and unsplit, a run of cells along x (or the whole z range) is one scan
+    smallest = 2.0 * rmin + skin
+    if 2 * int(math.ceil(smallest / cx)) + 1 >= nx:
+        nx = 1
+        cx = L
+    if 2 * int(math.ceil(smallest / cy)) + 1 >= ny:
+        ny = 1
+        cy = W
     cell_of, cstart, order = _cell_sort(wx, n_total, nx, ny, nz, cx, cy, cs, zmin)
+    cpos = np.empty((n_total, 4))
+    for q in range(n_total):
+        j = order[q]
+        cpos[q, 0] = wx[j, 0]
+        cpos[q, 1] = wx[j, 1]
+        cpos[q, 2] = wx[j, 2]
+        cpos[q, 3] = radius[j]
     counts = np.empty(n_flow, np.int64)
     buf = np.empty((n_flow, ROW_BUF), np.int64)
-    _rows_to_buf(wx, radius, n_flow, L, W, skin, nx, ny, nz, cx, cy, cs, zmin, cell_of, cstart, order, counts, buf)
+    _rows_to_buf(wx, radius, cell_of, cpos, order, cstart, n_flow, L, W, skin, rmax, nx, ny, nz, cx, cy, cs,
+                 counts, buf)
     total = 0
     longest = 0
     for i in range(n_flow):
@@ -283,7 +346,7 @@ def rebuild(pos, radius, n_flow, n_total, params, nl_start, nl_j, hist, rev_star
     if longest <= ROW_BUF:
         _buf_to_rows(n_flow, buf, nl_start, nl_j)
     else:  # a long row (dense or very polydisperse): second pass straight into the table
-        _fill_rows(wx, radius, n_flow, L, W, skin, nx, ny, nz, cx, cy, cs, zmin, cell_of, cstart, order,
+        _fill_rows(wx, radius, cell_of, cpos, order, cstart, n_flow, L, W, skin, rmax, nx, ny, nz, cx, cy, cs,
                    nl_start, nl_j)
     if carry:
         _carry_history(n_flow, scratch_start, scratch_j, scratch_hist, nl_start, nl_j, hist)
@@ -300,7 +363,78 @@ def rebuild(pos, radius, n_flow, n_total, params, nl_start, nl_j, hist, rev_star
         x_ref[i, 0] = pos[i, 0]
         x_ref[i, 1] = pos[i, 1]
         x_ref[i, 2] = pos[i, 2]
+    _set_frame(pos, vel, n_flow, n_total, skin, rmax, frame)
     return OK
+
+
+@njit(cache=True, error_model="numpy")
+def _set_frame(pos, vel, n_flow, n_total, skin, rmax, frame):
+    """The frame the next rebuild test measures displacements in: the least-squares fit
+    u(z) = a + b z of the flowing particles' horizontal velocities (a shear flow's mean profile).
+
+    The test (_set_limit) is exact for any a, b: with e_i = d_i - u(z_i) tau (d_i the displacement
+    since the build, z_i the height then, tau the time since), a pair not listed
+    (|r_ij| >= R_ij + skin at the build) can touch only if |e_i - e_j| + |b| |dz_ij| tau >= skin,
+    and touching needs |dz_ij| < R_ij + skin, so no pair is missed while
+    2 max(|e_i|, |u(z_base)| tau) + |b| (2 r_max + skin) tau < skin (the base has d = 0).
+    In a chute the plain test (|d_i| < skin / 2) rebuilt every 10 steps late in a deep run, on
+    the surface grains' speed; this frame leaves the fluctuations about the mean profile: ~2.6x
+    fewer builds (measured, issue 3).
+    """
+    for c in range(N_FRAME):
+        frame[c] = 0.0
+    if n_flow == 0:
+        return
+    zm = 0.0
+    ux = 0.0
+    uy = 0.0
+    for i in range(n_flow):
+        zm += pos[i, 2]
+        ux += vel[i, 0]
+        uy += vel[i, 1]
+    zm /= n_flow
+    ux /= n_flow
+    uy /= n_flow
+    szz = 0.0
+    szx = 0.0
+    szy = 0.0
+    for i in range(n_flow):
+        dz = pos[i, 2] - zm
+        szz += dz * dz
+        szx += dz * (vel[i, 0] - ux)
+        szy += dz * (vel[i, 1] - uy)
+    bx = 0.0
+    by = 0.0
+    if szz > 1e-12 * n_flow:
+        bx = szx / szz
+        by = szy / szz
+    ax = ux - bx * zm
+    ay = uy - by * zm
+    if not (abs(ax) + abs(ay) + abs(bx) + abs(by) < 1e300):   # non-finite state: the plain test
+        return
+    ub = 0.0
+    for j in range(n_flow, n_total):
+        z = pos[j, 2]
+        ub = max(ub, math.sqrt((ax + bx * z) ** 2 + (ay + by * z) ** 2))
+    frame[F_AX] = ax
+    frame[F_AY] = ay
+    frame[F_BX] = bx
+    frame[F_BY] = by
+    frame[F_UB] = ub
+    frame[F_SPAN] = math.sqrt(bx * bx + by * by) * (2.0 * rmax + skin)
+
+
+@njit(cache=True, error_model="numpy")
+def _set_limit(frame, params, since):
+    """F_TAU and F_LIM for the closing pass: the next drift is the (since + 1)-th after the build.
+    F_LIM = -1 (a rebuild now) once the frame's own terms use up the skin (see _set_frame)."""
+    tau = (since + 1) * params[P_DT]
+    frame[F_TAU] = tau
+    h = 0.5 * (params[P_SKIN] - frame[F_SPAN] * tau)
+    if h <= 0.0 or frame[F_UB] * tau > h:
+        frame[F_LIM] = -1.0
+    else:
+        frame[F_LIM] = h * h
 
 
 # ----------------------------------------------------------------------------- forces
@@ -709,7 +843,7 @@ def _kick_drift(rot, pos, vel, omega, acc, alpha, n_flow, dt):
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _finish_one(rot, i, fx, fy, fz, tx, ty, tz, dt, h, gx, gy, gz, inv_mass, inv_inertia, pos, vel, omega,
-                acc, alpha, x_ref, disp2, kick):
+                acc, alpha, x_ref, frame, disp2, kick):
     im = inv_mass[i]
     ax = fx * im + gx
     ay = fy * im + gy
@@ -734,17 +868,18 @@ def _finish_one(rot, i, fx, fy, fz, tx, ty, tz, dt, h, gx, gy, gz, inv_mass, inv
         a = tz * ii
         alpha[i, 2] = a
         omega[i, 2] = omega[i, 2] + kick * a
-    ex = pos[i, 0] + dt * (vx + h * ax) - x_ref[i, 0]
-    ey = pos[i, 1] + dt * (vy + h * ay) - x_ref[i, 1]
+    tau = frame[F_TAU]
+    zr = x_ref[i, 2]
+    ex = pos[i, 0] + dt * (vx + h * ax) - x_ref[i, 0] - tau * (frame[F_AX] + frame[F_BX] * zr)
+    ey = pos[i, 1] + dt * (vy + h * ay) - x_ref[i, 1] - tau * (frame[F_AY] + frame[F_BY] * zr)
     ez = pos[i, 2] + dt * (vz + h * az) - x_ref[i, 2]
     disp2[i] = ex * ex + ey * ey + ez * ez
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _tally_limits(params):
-    """(max overlap, lost level, (half skin)^2) for _tally."""
-    half = 0.5 * params[P_SKIN]
-    return params[P_MAXOV], params[P_LOSTZ], half * half
+def _tally_limits(params, frame):
+    """(max overlap, lost level, allowed squared displacement) for _tally."""
+    return params[P_MAXOV], params[P_LOSTZ], frame[F_LIM]
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -762,7 +897,8 @@ def _tally(i, disp2, ovr, pos, maxov, lostz, lim):
 
 
 @njit(cache=True, error_model="numpy", parallel=True)
-def _finish(rot, n_flow, params, F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2, kick):
+def _finish(rot, n_flow, params, F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, frame, disp2,
+            kick):
     """Accelerations from the total forces, the closing half kick, and the next drift's displacement.
 
     disp2[i] = |x_i(next step) - x_ref_i|^2, computed exactly as _kick_drift will, decides
@@ -776,19 +912,19 @@ def _finish(rot, n_flow, params, F, T, inv_mass, inv_inertia, pos, vel, omega, a
     gz = params[P_GZ]
     for i in prange(n_flow):
         _finish_one(rot, i, F[i, 0], F[i, 1], F[i, 2], T[i, 0], T[i, 1], T[i, 2], dt, h, gx, gy, gz,
-                    inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2, kick)
+                    inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, frame, disp2, kick)
 
 
 @njit(cache=True, error_model="numpy", parallel=True)
 def _gather_finish(rot, n_flow, params, nl_start, pf, pti, ptj, touch, rev_start, rev_pair, wall_f, wall_t,
-                   F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2, ovr, kick):
+                   F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, frame, disp2, ovr, kick):
     """_gather and _finish in one pass over the particles (the threaded path). Returns (alarms, moved)."""
     dt = params[P_DT]
     h = 0.5 * dt
     gx = params[P_GX]
     gy = params[P_GY]
     gz = params[P_GZ]
-    maxov, lostz, lim = _tally_limits(params)
+    maxov, lostz, lim = _tally_limits(params, frame)
     alarms = 0
     moved = 0
     for i in prange(n_flow):
@@ -833,7 +969,7 @@ def _gather_finish(rot, n_flow, params, nl_start, pf, pti, ptj, touch, rev_start
         F[i, 1] = fy
         F[i, 2] = fz
         _finish_one(rot, i, fx, fy, fz, tx, ty, tz, dt, h, gx, gy, gz,
-                    inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2, kick)
+                    inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, frame, disp2, kick)
         a, m = _tally(i, disp2, ovr, pos, maxov, lostz, lim)
         alarms += a
         moved += m
@@ -842,7 +978,7 @@ def _gather_finish(rot, n_flow, params, nl_start, pf, pti, ptj, touch, rev_start
 
 @njit(cache=True, error_model="numpy", parallel=True)
 def _reduce_finish(rot, n_flow, params, chunk_start, Fb, Tb, F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha,
-                   x_ref, disp2, ovr, kick, drift):
+                   x_ref, frame, disp2, ovr, kick, drift):
     """Add the earlier chunks' buffers (in chunk order) to F, T and zero what was read, then _finish_one;
     with ``drift``, also the next step's opening half kick and drift (as _kick_drift), so the
     threaded step needs two parallel regions instead of three.
@@ -856,7 +992,7 @@ def _reduce_finish(rot, n_flow, params, chunk_start, Fb, Tb, F, T, inv_mass, inv
     gx = params[P_GX]
     gy = params[P_GY]
     gz = params[P_GZ]
-    maxov, lostz, lim = _tally_limits(params)
+    maxov, lostz, lim = _tally_limits(params, frame)
     nchunk = Fb.shape[0]
     alarms = 0
     moved = 0
@@ -891,7 +1027,7 @@ def _reduce_finish(rot, n_flow, params, chunk_start, Fb, Tb, F, T, inv_mass, inv
         T[i, 1] = ty
         T[i, 2] = tz
         _finish_one(rot, i, fx, fy, fz, tx, ty, tz, dt, h, gx, gy, gz,
-                    inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2, kick)
+                    inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, frame, disp2, kick)
         if drift:
             _kick_drift_one(rot, i, pos, vel, omega, acc, alpha, dt, h)
         a, m = _tally(i, disp2, ovr, pos, maxov, lostz, lim)
@@ -969,29 +1105,29 @@ def _forces(model, serial, store, pos, vel, omega, radius, n_flow, params, nl_st
 
 @njit(cache=True, error_model="numpy")
 def _close(rot, serial, n_flow, params, nl_start, pf, pti, ptj, touch, rev_start, rev_pair, wall_f, wall_t,
-           F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2, ovr, kick, chunk_start, Fb, Tb,
-           drift=False):
+           F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, frame, disp2, ovr, kick, chunk_start,
+           Fb, Tb, drift=False):
     """The step's closing half kick; ``drift`` (threaded rotating models only) fuses the next
     step's opening half kick and drift into the same pass. Returns (alarms, moved) as counted
     by the threaded passes (_tally; run _checks only when alarms > 0), or (-1, -1) from the
     serial one: run _checks."""
     if serial:
-        _finish(rot, n_flow, params, F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2, kick)
+        _finish(rot, n_flow, params, F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, frame, disp2,
+                kick)
         return -1, -1
     if rot:
         return _reduce_finish(rot, n_flow, params, chunk_start, Fb, Tb, F, T, inv_mass, inv_inertia, pos, vel, omega,
-                              acc, alpha, x_ref, disp2, ovr, kick, drift)
+                              acc, alpha, x_ref, frame, disp2, ovr, kick, drift)
     return _gather_finish(rot, n_flow, params, nl_start, pf, pti, ptj, touch, rev_start, rev_pair, wall_f, wall_t,
-                          F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2, ovr, kick)
+                          F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, frame, disp2, ovr, kick)
 
 
 @njit(cache=True, error_model="numpy")
-def _checks(n_flow, params, pos, radius, nl_start, nl_j, ovr, ovk, disp2, istate, info):
+def _checks(n_flow, params, frame, pos, radius, nl_start, nl_j, ovr, ovk, disp2, istate, info):
     """Serial checks after a step: overlap, non-finite, lost particles, next rebuild."""
     maxov = params[P_MAXOV]
     lostz = params[P_LOSTZ]
-    half = 0.5 * params[P_SKIN]
-    lim = half * half
+    lim = frame[F_LIM]
     worst = 0.0
     wi = -1
     need = False
@@ -1029,21 +1165,22 @@ def _checks(n_flow, params, pos, radius, nl_start, nl_j, ovr, ovk, disp2, istate
 @njit(cache=True, error_model="numpy")
 def prime(model, serial, pos, vel, omega, radius, inv_mass, inv_inertia, n_flow, params,
           nl_start, nl_j, hist, wall_hist, rev_start, rev_pair, pf, pti, ptj, touch, F, T,
-          wall_f, wall_t, ovr, ovk, acc, alpha, x_ref, disp2, istate, info, chunk_start, Fb, Tb):
+          wall_f, wall_t, ovr, ovk, acc, alpha, x_ref, frame, disp2, istate, info, chunk_start, Fb, Tb):
     """Forces and accelerations of the current state (no kick), before the first step."""
     _set_chunks(n_flow, nl_start, nl_j, x_ref, pos, radius, params, chunk_start)
+    _set_limit(frame, params, istate[I_SINCE])
     _forces(model, serial, True, pos, vel, omega, radius, n_flow, params, nl_start, nl_j, hist, wall_hist,
             pf, pti, ptj, touch, rev_start, rev_pair, F, T, wall_f, wall_t, ovr, ovk, chunk_start, Fb, Tb)
     _close(model != MODEL_NORMAL, serial, n_flow, params, nl_start, pf, pti, ptj, touch, rev_start, rev_pair,
-           wall_f, wall_t, F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, disp2, ovr, 0.0,
+           wall_f, wall_t, F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, frame, disp2, ovr, 0.0,
            chunk_start, Fb, Tb)
-    return _checks(n_flow, params, pos, radius, nl_start, nl_j, ovr, ovk, disp2, istate, info)
+    return _checks(n_flow, params, frame, pos, radius, nl_start, nl_j, ovr, ovk, disp2, istate, info)
 
 
 @njit(cache=True, error_model="numpy")
 def run_steps(n_steps, model, serial, pos, vel, omega, radius, inv_mass, inv_inertia, n_flow, n_total, params,
               nl_start, nl_j, hist, wall_hist, rev_start, rev_pair, scratch_start, scratch_j, scratch_hist,
-              pf, pti, ptj, touch, F, T, wall_f, wall_t, ovr, ovk, acc, alpha, x_ref, disp2, istate, info,
+              pf, pti, ptj, touch, F, T, wall_f, wall_t, ovr, ovk, acc, alpha, x_ref, frame, disp2, istate, info,
               chunk_start, Fb, Tb):
     """Advance ``n_steps`` Velocity-Verlet steps. Returns (status, steps done).
 
@@ -1067,13 +1204,15 @@ def run_steps(n_steps, model, serial, pos, vel, omega, radius, inv_mass, inv_ine
     if fused and istate[I_DRIFTED] == 0:
         _kick_drift(rot, pos, vel, omega, acc, alpha, n_flow, dt)
         istate[I_DRIFTED] = 1
+        istate[I_SINCE] += 1
     for s in range(n_steps):
         if istate[I_REBUILD] != 0:
-            st = rebuild(pos, radius, n_flow, n_total, params, nl_start, nl_j, hist, rev_start, rev_pair,
-                         scratch_start, scratch_j, scratch_hist, x_ref, model == MODEL_FRICTION, info)
+            st = rebuild(pos, vel, radius, n_flow, n_total, params, nl_start, nl_j, hist, rev_start, rev_pair,
+                         scratch_start, scratch_j, scratch_hist, x_ref, frame, model == MODEL_FRICTION, info)
             if st != OK:
                 return st, s
             istate[I_REBUILD] = 0
+            istate[I_SINCE] = 0
             istate[I_NBUILDS] += 1
             istate[I_NPAIRS] = nl_start[n_flow]
             _set_chunks(n_flow, nl_start, nl_j, x_ref, pos, radius, params, chunk_start)
@@ -1094,21 +1233,26 @@ def run_steps(n_steps, model, serial, pos, vel, omega, radius, inv_mass, inv_ine
                 return TOO_FAST, s
         if not fused:
             _kick_drift(rot, pos, vel, omega, acc, alpha, n_flow, dt)
+            istate[I_SINCE] += 1
         last = s == n_steps - 1
+        _set_limit(frame, params, istate[I_SINCE])
+        drift_next = fused and not last   # not inline in the call: too many arguments for numba then
         _forces(model, serial, last, pos, vel, omega, radius, n_flow, params, nl_start, nl_j,
                 hist, wall_hist, pf, pti, ptj, touch, rev_start, rev_pair, F, T, wall_f, wall_t, ovr, ovk,
                 chunk_start, Fb, Tb)
         alarms, moved = _close(rot, serial, n_flow, params, nl_start, pf, pti, ptj, touch, rev_start, rev_pair,
                                wall_f, wall_t, F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref,
-                               disp2, ovr, 0.5 * dt, chunk_start, Fb, Tb, fused and not last)
+                               frame, disp2, ovr, 0.5 * dt, chunk_start, Fb, Tb, drift_next)
         if fused:
             istate[I_DRIFTED] = 0 if last else 1
+            if not last:
+                istate[I_SINCE] += 1
         istate[I_STEP] += 1
         if alarms == 0:   # counted in the closing pass: no serial scan between the parallel regions
             if moved > 0:
                 istate[I_REBUILD] = 1
         else:
-            st = _checks(n_flow, params, pos, radius, nl_start, nl_j, ovr, ovk, disp2, istate, info)
+            st = _checks(n_flow, params, frame, pos, radius, nl_start, nl_j, ovr, ovk, disp2, istate, info)
             if st != OK:
                 return st, s + 1
     return OK, n_steps

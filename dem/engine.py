@@ -20,7 +20,7 @@ __all__ = ["Engine", "MODEL_CODES"]
 MODEL_CODES = {"normal": K.MODEL_NORMAL, "tangential-dissipation": K.MODEL_TDISS, "friction": K.MODEL_FRICTION}
 
 # names of the arrays that make up the state (saved in checkpoints)
-STATE_ARRAYS = ("pos", "vel", "omega", "acc", "alpha", "x_ref", "disp2", "wall_hist", "wall_f",
+STATE_ARRAYS = ("pos", "vel", "omega", "acc", "alpha", "x_ref", "frame", "disp2", "wall_hist", "wall_f",
                 "wall_t", "F", "T", "ovr", "ovk")
 
 
@@ -91,6 +91,7 @@ class Engine:
         self.acc = np.zeros((nf, 3))
         self.alpha = np.zeros((nf, 3))
         self.x_ref = np.zeros((nf, 3))
+        self.frame = np.zeros(K.N_FRAME)   # the rebuild test's reference frame (_kernels._set_frame)
         self.disp2 = np.zeros(nf)
         self.wall_hist = np.zeros((nf, 3))
         self.wall_f = np.zeros((nf, 3))
@@ -146,12 +147,13 @@ class Engine:
 
     def _rebuild(self, carry=True):
         for _ in range(4):
-            st = K.rebuild(self.pos, self.radius, self.n_flow, self.n_total, self.params, self.nl_start,
+            st = K.rebuild(self.pos, self.vel, self.radius, self.n_flow, self.n_total, self.params, self.nl_start,
                            self.nl_j, self.hist, self.rev_start, self.rev_pair, self.scratch_start,
-                           self.scratch_j, self.scratch_hist, self.x_ref, carry and self.model_code == K.MODEL_FRICTION,
-                           self.info)
+                           self.scratch_j, self.scratch_hist, self.x_ref, self.frame,
+                           carry and self.model_code == K.MODEL_FRICTION, self.info)
             if st == K.OK:
                 self.istate[K.I_NPAIRS] = self.nl_start[self.n_flow]
+                self.istate[K.I_SINCE] = 0
                 return
             self._grow(self.info[0])
         raise ContactTableFull(f"neighbour table: could not grow to {int(self.info[0])} pairs")
@@ -167,7 +169,7 @@ class Engine:
                          self.inv_mass, self.inv_inertia, self.n_flow, self.params, self.nl_start, self.nl_j,
                          self.hist, self.wall_hist, self.rev_start, self.rev_pair, self.pf, self.pti, self.ptj,
                          self.touch, self.F, self.T, self.wall_f, self.wall_t, self.ovr, self.ovk, self.acc,
-                         self.alpha, self.x_ref, self.disp2, self.istate, self.info, self.chunk_start,
+                         self.alpha, self.x_ref, self.frame, self.disp2, self.istate, self.info, self.chunk_start,
                          self.Fb, self.Tb)
         finally:
             numba.set_num_threads(before)
@@ -215,7 +217,7 @@ class Engine:
                                    self.rev_start, self.rev_pair, self.scratch_start, self.scratch_j,
                                    self.scratch_hist, self.pf, self.pti, self.ptj, self.touch, self.F, self.T,
                                    self.wall_f, self.wall_t, self.ovr, self.ovk, self.acc, self.alpha,
-                                   self.x_ref, self.disp2, self.istate, self.info, self.chunk_start,
+                                   self.x_ref, self.frame, self.disp2, self.istate, self.info, self.chunk_start,
                                    self.Fb, self.Tb)
             left -= done
             if st == K.TABLE_FULL:
@@ -321,8 +323,13 @@ class Engine:
 
     def load_state(self, d: dict) -> None:
         for n in STATE_ARRAYS:
+            if n == "frame" and n not in d:   # older checkpoints: the plain test until the next build
+                self.frame[:] = 0.0
+                continue
             getattr(self, n)[...] = d[n]
-        self.istate[:] = 0   # checkpoints from before I_DRIFTED hold 4 entries (it is 0 at every call end)
+        # checkpoints from before I_DRIFTED hold 4 entries (it is 0 at every call end), from
+        # before I_SINCE 5 (0 with a zero frame: the plain test, which does not use it)
+        self.istate[:] = 0
         self.istate[: len(d["istate"])] = d["istate"]
         self.nl_start[:] = d["nl_start"]
         m = int(self.nl_start[self.n_flow])

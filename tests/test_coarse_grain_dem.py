@@ -43,9 +43,11 @@ def test_steady_flow_stress_is_lithostatic(run_dir):
     assert rel[inside].mean() < 0.02
     assert rel[inside & (sig > 0.5 * sig.max())].max() < 0.025
     assert float(avg.velocity_x.max()) > 0.5  # it flows
-    # in steady flow the shear stress carries the down-slope weight: -sxz / szz = tan(theta)
+    # in steady flow the shear stress carries the down-slope weight: -sxz / szz = tan(theta);
+    # this short run still accelerates a little, so the ratio falls short: 0.92-1.02 tan(theta)
+    # over seeds 1-12 with two engine versions (24 runs, median 0.98)
     ratio = -avg.stress_xz.values[inside] / sig[inside]
-    assert np.median(ratio) == pytest.approx(np.tan(np.radians(25.0)), rel=0.05)
+    assert np.median(ratio) == pytest.approx(np.tan(np.radians(25.0)), rel=0.1)
     # the coarse-grained volume integrates to the flowing particles' volume
     snap = dem.read_snapshots(run_dir)[-1]
     vol = np.pi / 6 * np.sum(snap.diameters[~snap.fixed] ** 3)

@@ -69,3 +69,53 @@ def test_contacts_stay_exact_while_flowing_with_list_rebuilds():
         pairs = {(a, b) for a, b in zip(ci.tolist(), cj.tolist()) if b >= 0}
         assert pairs == _all_pairs(e.pos, e.radius, e.n_flow, L, W, 0.0)
     assert e.istate[2] >= 2  # the list was rebuilt along the way
+
+
+def test_shear_frame_rebuilds_less_and_misses_no_contact():
+    """The rebuild test measured against the fitted shear profile (_kernels._set_frame) lists
+    every touching pair at every step of a fast shear flow over a fixed base, rebuilding
+    fewer times than the plain |displacement| < skin / 2 test would."""
+    rng = np.random.default_rng(3)
+    L, W, H = 8.0, 4.0, 7.0
+    base = [(x, y, 0.0) for x in np.arange(0.5, L, 1.0) for y in np.arange(0.5, W, 1.0)]
+    pos = []
+    while len(pos) < 110:   # overlap-free, small and large, above the base
+        p = np.array([rng.uniform(0, L), rng.uniform(0, W), rng.uniform(1.2, H)])
+        di = 1.0 if rng.random() < 0.6 else 1.5
+        if all(_gap(p, q, L, W) >= 0.5 * (di + dq) for q, dq in pos):
+            pos.append((p, di))
+    n_flow = len(pos)
+    x = np.array([p for p, _ in pos] + base)
+    d = np.array([di for _, di in pos] + [1.0] * len(base))
+    v = np.zeros_like(x)
+    v[:n_flow, 0] = 3.0 * x[:n_flow, 2] + rng.normal(0, 0.3, n_flow)   # shear rate 3 and noise
+    v[:n_flow, 1] = 0.5 * x[:n_flow, 2]
+    v[:n_flow, 2] = rng.normal(0, 0.3, n_flow)
+    fixed = np.arange(len(d)) >= n_flow
+    c = dem.Contact(model="friction", r_c=0.6, t_c=0.05)
+    _, e = dem.simulate_particles(x, v, d, contact=c, t_end=0.0, fixed=fixed, box=(L, W), skin=0.3,
+                                  max_overlap=0.5, return_engine=True)
+    frame = e.frame.copy()
+    assert abs(frame[2] - 3.0) < 0.3 and abs(frame[3] - 0.5) < 0.3   # the fitted shear (b_x, b_y)
+    plain = 0          # rebuilds the plain test would have made on this trajectory
+    ref = e.pos[:n_flow].copy()
+    for _ in range(400):
+        e.step(1)
+        moved = e.pos[:n_flow] - ref
+        moved[:, 0] -= L * np.round(moved[:, 0] / L)
+        moved[:, 1] -= W * np.round(moved[:, 1] / W)
+        if np.max(np.sum(moved ** 2, axis=1)) > 0.15 ** 2:
+            plain += 1
+            ref = e.pos[:n_flow].copy()
+        ci, cj, cf, cb = e.contacts()
+        listed = {(a, b) for a, b in zip(ci.tolist(), cj.tolist()) if b >= 0}
+        assert listed == _all_pairs(e.pos, e.radius, e.n_flow, L, W, 0.0)
+    builds = e.istate[2]
+    assert 3 <= builds < 0.6 * plain, (builds, plain)
+
+
+def _gap(p, q, L, W):
+    x = p - q
+    x[0] -= L * np.round(x[0] / L)
+    x[1] -= W * np.round(x[1] / W)
+    return np.sqrt(x @ x)
