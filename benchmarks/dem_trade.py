@@ -216,6 +216,10 @@ def _base_reduced():
         # to get steady (the run lengths of a deep quick and of the paper preset)
         Setting("candidate", "depth22-dt10-other-ratios", {**DEEP_DT10, "time.t_end": 3000.0},
                 ratios=(1.2, 1.3, 1.4, 1.6, 1.7, 1.8, 1.9)),
+        # the box length at the paper's depth, run until steady: 40 d_s (2400 small) against
+        # the 10 d_s of the runs above (the paper's is 83.3)
+        Setting("candidate", "depth22-dt10-box40", {**DEEP_DT10, "particles.n_small": 2400,
+                "box.length": 40.0, "time.t_end": 2500.0}, ratios=(2.0, 1.5)),
         Setting("width", "0.25", analysis={"width": 0.25}, dem=False),
         Setting("width", "1.0", analysis={"width": 1.0}, dem=False),
         Setting("window", "50", analysis={"window_length": 50.0}, dem=False),

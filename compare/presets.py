@@ -11,7 +11,8 @@ ratios each figure shows).
   on a 2-core machine in under 15 minutes (measured: 3 min 52 s, docs/reproduce.md).
 - ``paper-depth``: quick's chute at the paper's depth (600 small particles, ~22 d_s) with the
   run lengths that depth needs (t = 3000 at ratio 2 to 8000 at 1.1): P_s within a few per
-  cent of the paper's at 1.5 and 2.0 (docs/trade.md), 30-60 minutes of DEM on 2 cores.
+  cent of the paper's at 1.5 and 2.0 (docs/trade.md), 34 minutes end to end on 2 cores
+  (measured; two complete realisations in docs/reproduce.md: P_max within 2%, k within 7% of the paper's).
 - ``paper``: the paper's chute with the contact law of its Table 1 caption (r_c 0.6,
   t_c 0.005, mu 0.5), see DESIGN.md.
 - ``paper-as-run``: the paper's chute with the contact law its authors' driver ran
@@ -218,8 +219,8 @@ def _paper_depth():
     # quick's chute at the paper's depth (600 small in 10 x 5 d_s, ~22 d_s deep) with the run
     # lengths the long runs measured (PAPER_DEPTH_T_END; docs/trade.md): at 1.5 and 2.0 its
     # P_s (dt = t_c/10, skin 0.3, three seeds: 6.63, 7.20) are within 1-2% of the chute at t_c/50
-    # and 1-3% of the paper's eq. (13); 30-60 min of DEM on 2 cores (1.9e10 particle-steps at
-    # 2.6-3.4e6/s a run, two or three at a time, or 5-6e6/s a run alone).
+    # and 1-3% of the paper's eq. (13); 34 min end to end on 2 cores (1.9e10 particle-steps at
+    # 4.5-6e6/s a run two at a time, engine 2026.12.12-4; about 50 min with the engine before).
     # Skin 0.5 d_s instead of quick's 0.3 (the widest the 5 d_s box allows at ratio 2): the deep
     # flow is fast and with 0.3 the list was rebuilt every 15-20 steps, every 9 late in a run;
     # 0.5 is 2-12% faster fresh and 21% at t = 3000 (docs/dem.md). Only the list changes.

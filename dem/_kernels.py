@@ -152,8 +152,8 @@ def _neigh_row(i, wx, radius, cell_i, cpos, order, cstart, n_flow, L, W, skin, r
                out, write, base, cap):
     """Count (write=False) or write (write=True, from out[base]) the row of particle i.
 
-    Cells are about half the smallest pair's reach, and each particle scans only the cells its
-    own reach r_i + r_max + skin can touch: with cells of the largest pair's reach a small
+    Cells are about half the reach of the smallest particle (r_min + r_max + skin), and each
+    particle scans only the cells its own reach r_i + r_max + skin can touch: with cells of the largest pair's reach a small
     particle among large ones scanned ~20 candidates per neighbour and the list build cost as
     much as ~18 steps (issue 3). A run of cells along x is one contiguous range of ``cpos``
     (particles in cell order: x, y, z, r), scanned in one go with its periodic image shift.
@@ -288,7 +288,7 @@ def rebuild(pos, vel, radius, n_flow, n_total, params, nl_start, nl_j, hist, rev
     for i in range(n_total):
         rmax = max(rmax, radius[i])
         rmin = min(rmin, radius[i])
-    cs = 0.5 * (rmin + rmax + skin)   # half the smallest reach: see _neigh_row
+    cs = 0.5 * (rmin + rmax + skin)   # half the reach of the smallest particle: see _neigh_row
     # wrap into the box first on a copy of x, y (nothing is modified before the count succeeds)
     wx = np.empty((n_total, 3))
     for i in range(n_total):
