@@ -24,10 +24,11 @@ preset. Measured since: at the paper's depth and run long enough (t = 2500), the
 gives P_s 27% lower at ratio 2 (7.07 against 9.70) and 11% lower at 1.5, close to the
 paper's own values, so quick's P_s are those of a half-depth flow, 13-32% above the paper's
 depth; ``paper-depth`` is the setting that matches the paper, at 8-16x quick's cost.
-PROVISIONAL: the run lengths of ``paper`` and ``paper-as-run`` (``PAPER_DEPTH_T_END``) are
-measured at ratios 1.5 and 2.0 in a shorter box of the paper's depth and estimated below 1.5;
+The run lengths (``PAPER_DEPTH_T_END``) are measured at every ratio in ``paper-depth``'s chute
+(two complete sets and single long runs); ``paper`` and ``paper-as-run`` use them in the
+paper's own box and contact laws, where they are not measured (PROVISIONAL: their
 ``Preset.provisional`` says so, and ``segcal reproduce`` prints it and writes it into
-results.json.
+results.json).
 """
 
 from __future__ import annotations
@@ -207,8 +208,11 @@ def _quick():
 #: (docs/trade.md, "Run length at the paper's depth": the 10 x 5 d_s chute at that depth,
 #: whose centres of mass follow the paper preset's own runs in time): P_s levels off by
 #: t ~ 1500-2000 at ratios 1.6-2.0 and ~2500 at 1.4 and 1.5, leaving a window of 1000 or
-#: more; it is still rising at 3000 at 1.2 and 1.3 and at 4000 at 1.1 (one run at 1.1 was steady
-#: from 5232, P_s 2.90, by 8000), so the lengths of 1.1-1.3 are estimates (PROVISIONAL).
+#: more; it is still rising at 3000 at 1.2 and 1.3 and at 4000 at 1.1. Checked since by two
+#: complete ``paper-depth`` sets (docs/reproduce.md): steady from t = 5235 and 5695 (1.1),
+#: 3370 and 2965 (1.2), 4270 and 2080 (1.3), 1040-2310 at 1.4-2.0, except one ratio-1.7 run
+#: that drifted again over its last 750 (flagged, exit status 3); a third run at 1.1 was
+#: steady from 5232.
 PAPER_DEPTH_T_END = {1.1: 8000.0, 1.2: 7000.0, 1.3: 6000.0, 1.4: 4000.0, 1.5: 4000.0, 1.6: 3500.0,
                      1.7: 3000.0, 1.8: 3000.0, 1.9: 3000.0, 2.0: 3000.0}
 
@@ -230,8 +234,8 @@ def _paper_depth():
     return Preset("paper-depth", base, summary=(
         "paper-depth (docs/trade.md): quick's chute (caption law at t_c 0.02, dt = t_c/10, 10 x 5 "
         "d_s, mixed start; list skin 0.5) at the paper's depth, 600 small particles (~22 d_s), run lengths "
-        "t = 3000 (ratio 2) to 8000 (1.1), PROVISIONAL below 1.5"),
-        t_end_by_ratio=PAPER_DEPTH_T_END, snapshot_times=(5.0, 50.0, 1000.0))
+        "t = 3000 (ratio 2) to 8000 (1.1)"),
+        t_end_by_ratio=PAPER_DEPTH_T_END, snapshot_times=(5.0, 50.0, 1000.0), provisional=False)
 
 
 def _paper():
@@ -242,7 +246,7 @@ def _paper():
     base = dem.Scene.paper(2.0, time={"t_end": 3000.0, "output_interval": 10.0, "checkpoint_interval": 50.0})
     return Preset("paper", base, summary=(
         "paper (Table 1 caption): 83.3 x 5 d_s, 5000 small, r_c 0.6, t_c 0.005, mu 0.5, random "
-        "start; run lengths t = 3000 (ratio 2) to 8000 (1.1), PROVISIONAL below 1.5"),
+        "start; run lengths t = 3000 (ratio 2) to 8000 (1.1) as paper-depth, PROVISIONAL in this box"),
         snapshot_times=(1.0, 5.0, 60.0), t_end_by_ratio=PAPER_DEPTH_T_END)
 
 

@@ -211,7 +211,7 @@ def test_presets():
     assert get_preset("paper_as_run").base.contact.mu == 0.8
     # the paper's depth in quick's chute, with the long runs' lengths (docs/trade.md)
     deep = get_preset("paper-depth")
-    assert deep.provisional and deep.base.particles.n_small == 600 and deep.base.box == q.base.box
+    assert not deep.provisional and deep.base.particles.n_small == 600 and deep.base.box == q.base.box
     assert deep.base.contact == q.base.contact and deep.base.time.dt_over_tc == 0.1
     assert deep.scene(2.0).time.t_end == 3000.0 and deep.scene(1.1).time.t_end == 8000.0
     for name in ("paper", "paper-as-run"):
