@@ -1,21 +1,21 @@
 """The cell + Verlet list finds exactly the pairs an all-pairs search finds, across periodic images."""
 
 import numpy as np
+import pytest
 
 import dem
 
 
 def _all_pairs(pos, radius, n_flow, L, W, extra):
-    n = len(pos)
-    out = set()
-    for i in range(n_flow):
-        for j in range(i + 1, n):
-            d = pos[i] - pos[j]
-            d[0] -= L * np.round(d[0] / L)
-            d[1] -= W * np.round(d[1] / W)
-            if d @ d < (radius[i] + radius[j] + extra) ** 2:
-                out.add((i, j))
-    return out
+    """(i, j), i flowing, j > i, within r_i + r_j + extra by minimum image: brute force."""
+    i, j = np.triu_indices(len(pos), 1)
+    keep = i < n_flow
+    i, j = i[keep], j[keep]
+    d = pos[i] - pos[j]
+    d[:, 0] -= L * np.round(d[:, 0] / L)
+    d[:, 1] -= W * np.round(d[:, 1] / W)
+    close = np.sum(d * d, axis=1) < (radius[i] + radius[j] + extra) ** 2
+    return set(zip(i[close].tolist(), j[close].tolist()))
 
 
 def test_verlet_list_equals_all_pairs_across_periodic_images():
@@ -71,10 +71,12 @@ def test_contacts_stay_exact_while_flowing_with_list_rebuilds():
     assert e.istate[2] >= 2  # the list was rebuilt along the way
 
 
-def test_shear_frame_rebuilds_less_and_misses_no_contact():
+@pytest.mark.parametrize("threads", [1, 2])
+def test_shear_frame_rebuilds_less_and_misses_no_contact(threads):
     """The rebuild test measured against the fitted shear profile (_kernels._set_frame) lists
     every touching pair at every step of a fast shear flow over a fixed base, rebuilding
-    fewer times than the plain |displacement| < skin / 2 test would."""
+    fewer times than the plain |displacement| < skin / 2 test would; on one thread and on two
+    (whose step drifts before the rebuild test: the other count of drifts since the build)."""
     rng = np.random.default_rng(3)
     L, W, H = 8.0, 4.0, 7.0
     base = [(x, y, 0.0) for x in np.arange(0.5, L, 1.0) for y in np.arange(0.5, W, 1.0)]
@@ -94,7 +96,7 @@ def test_shear_frame_rebuilds_less_and_misses_no_contact():
     fixed = np.arange(len(d)) >= n_flow
     c = dem.Contact(model="friction", r_c=0.6, t_c=0.05)
     _, e = dem.simulate_particles(x, v, d, contact=c, t_end=0.0, fixed=fixed, box=(L, W), skin=0.3,
-                                  max_overlap=0.5, return_engine=True)
+                                  max_overlap=0.5, return_engine=True, threads=threads)
     frame = e.frame.copy()
     assert abs(frame[2] - 3.0) < 0.3 and abs(frame[3] - 0.5) < 0.3   # the fitted shear (b_x, b_y)
     plain = 0          # rebuilds the plain test would have made on this trajectory
