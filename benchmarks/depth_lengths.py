@@ -41,6 +41,7 @@ GROUPS = {
     "deep 1.1, dt t_c/10": "reduced/candidate-depth22-dt10-1.1-*",
     "deep, other ratios, dt t_c/10": "reduced/candidate-depth22-dt10-other-ratios",
     "deep 5 x 5 box, dt t_c/10": "reduced/candidate-depth22-dt10-box5-seed*",
+    "deep 40 x 5 box, dt t_c/10": "reduced/candidate-depth22-dt10-box40*",
     "paper preset": "paper/base",
 }
 
@@ -143,7 +144,7 @@ def plots(rows, series, img_dir: Path):
     from compare.fit import saturation_curve
 
     ratios = sorted({s["ratio"] for s in series})
-    colours = dict(zip(GROUPS, ("k", "tab:blue", "tab:blue", "tab:green", "tab:orange", "tab:red")))
+    colours = dict(zip(GROUPS, ("k", "tab:blue", "tab:blue", "tab:green", "tab:orange", "tab:purple", "tab:red")))
     fig, axes = _grid(plt, len(ratios))
     for ax, ratio in zip(axes, ratios):
         seen = set()

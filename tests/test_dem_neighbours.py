@@ -76,7 +76,7 @@ def test_shear_frame_rebuilds_less_and_misses_no_contact(threads):
     """The rebuild test measured against the fitted shear profile (_kernels._set_frame) lists
     every touching pair at every step of a fast shear flow over a fixed base, rebuilding
     fewer times than the plain |displacement| < skin / 2 test would; on one thread and on two
-    (whose step drifts before the rebuild test: the other count of drifts since the build)."""
+    (the threaded step drifts before it rebuilds, so it counts the time since a build another way)."""
     rng = np.random.default_rng(3)
     L, W, H = 8.0, 4.0, 7.0
     base = [(x, y, 0.0) for x in np.arange(0.5, L, 1.0) for y in np.arange(0.5, W, 1.0)]
