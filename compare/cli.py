@@ -274,7 +274,7 @@ def _add_reproduce(sub):
         ),
     )
     p.add_argument("--preset", default="quick", choices=PRESETS,
-                   help="quick (default, half the paper's depth; ~4 min on 2 cores), paper-depth (the paper's "
+                   help="quick (default, half the paper's depth; 2-4 min on 2 cores), paper-depth (the paper's "
                         "depth in a short box, ~34 min), paper, paper-as-run; docs/reproduce.md")
     p.add_argument("--out", default="reproduce", help="output directory (default ./reproduce)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
