@@ -901,8 +901,9 @@ def _finish(rot, n_flow, params, F, T, inv_mass, inv_inertia, pos, vel, omega, a
             kick):
     """Accelerations from the total forces, the closing half kick, and the next drift's displacement.
 
-    disp2[i] = |x_i(next step) - x_ref_i|^2, computed exactly as _kick_drift will, decides
-    the next rebuild. The one-thread path: counting alarms here (_tally) was measured slower
+    disp2[i] = |x_i(next step) - x_ref_i - u(z_ref_i) tau|^2 (the displacement after the next
+    drift, computed exactly as _kick_drift will, less the frame's: _set_frame) decides the next
+    rebuild. The one-thread path: counting alarms here (_tally) was measured slower
     than the separate serial _checks that follows it.
     """
     dt = params[P_DT]
