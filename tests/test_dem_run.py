@@ -59,6 +59,25 @@ def test_resume_gives_the_same_bytes_as_an_uninterrupted_run(tmp_path, threads):
     _h5_equal(a / "checkpoint.h5", b / "checkpoint.h5")
 
 
+def test_a_checkpoint_without_the_shear_frame_resumes(tmp_path):
+    """Checkpoints from before the shear-frame rebuild test (no ``frame``, a 5-entry istate)
+    resume with the plain test until the next list build, then with the fitted frame."""
+    sim = dem.Simulation(_tiny())
+    sim.step(200)
+    sim.save_checkpoint(tmp_path / "ck.h5")
+    with h5py.File(tmp_path / "ck.h5", "r+") as f:
+        del f["frame"]
+        istate = f["istate"][()][:5]
+        del f["istate"]
+        f.create_dataset("istate", data=istate)
+    old = dem.Simulation.from_checkpoint(tmp_path / "ck.h5")
+    assert np.all(old.engine.frame == 0.0) and old.step_count == 200
+    builds = old.engine.istate[2]
+    while old.engine.istate[2] == builds:
+        old.step(10)
+    assert old.engine.frame[2] != 0.0 and np.all(np.isfinite(old.positions))
+
+
 @pytest.mark.parametrize("model", ["friction", "normal"])
 def test_same_seed_and_thread_count_give_the_same_bytes(model):
     scene = _tiny(model=model)
