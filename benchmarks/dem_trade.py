@@ -224,6 +224,10 @@ def _base_reduced():
                 "box.length": 40.0, "time.t_end": 3500.0}, ratios=(2.0, 1.5), extends="candidate-depth22-dt10-box40"),
         Setting("candidate", "depth22-dt10-box40-seed1", {**DEEP_DT10, "particles.n_small": 2400,
                 "box.length": 40.0, "time.t_end": 3500.0, "seed": 1}, ratios=(2.0, 1.5)),
+        # three quarters of the paper's depth (450 small, ~16 d_s): between quick's half depth
+        # (+13-32%) and the paper's, for a cheaper preset at depth
+        *(Setting("candidate", f"depth16-dt10-seed{k}", {**DEEP_DT10, "particles.n_small": 450,
+                  "time.t_end": 2500.0, **({"seed": k} if k else {})}, ratios=(2.0, 1.5)) for k in range(3)),
         Setting("width", "0.25", analysis={"width": 0.25}, dem=False),
         Setting("width", "1.0", analysis={"width": 1.0}, dem=False),
         Setting("window", "50", analysis={"window_length": 50.0}, dem=False),
