@@ -166,6 +166,8 @@ CANDIDATES = {
 
 #: The reduced base at the paper's depth with quick's dt = t_c/10 and skin 0.3: a deep quick.
 DEEP_DT10 = {"particles.n_small": 600, "time.dt_over_tc": 0.1, "numerics.skin": 0.3}
+#: The same in a 40 d_s box (2400 small: the same depth).
+DEEP_BOX40 = {**DEEP_DT10, "particles.n_small": 2400, "box.length": 40.0}
 
 
 def _base_reduced():
@@ -218,12 +220,11 @@ def _base_reduced():
                 ratios=(1.2, 1.3, 1.4, 1.6, 1.7, 1.8, 1.9)),
         # the box length at the paper's depth, run until steady: 40 d_s (2400 small) against
         # the 10 d_s of the runs above (the paper's is 83.3)
-        Setting("candidate", "depth22-dt10-box40", {**DEEP_DT10, "particles.n_small": 2400,
-                "box.length": 40.0, "time.t_end": 2500.0}, ratios=(2.0, 1.5)),
-        Setting("candidate", "depth22-dt10-box40-long", {**DEEP_DT10, "particles.n_small": 2400,
-                "box.length": 40.0, "time.t_end": 3500.0}, ratios=(2.0, 1.5), extends="candidate-depth22-dt10-box40"),
-        Setting("candidate", "depth22-dt10-box40-seed1", {**DEEP_DT10, "particles.n_small": 2400,
-                "box.length": 40.0, "time.t_end": 3500.0, "seed": 1}, ratios=(2.0, 1.5)),
+        Setting("candidate", "depth22-dt10-box40", {**DEEP_BOX40, "time.t_end": 2500.0}, ratios=(2.0, 1.5)),
+        Setting("candidate", "depth22-dt10-box40-long", {**DEEP_BOX40, "time.t_end": 3500.0}, ratios=(2.0, 1.5),
+                extends="candidate-depth22-dt10-box40"),
+        Setting("candidate", "depth22-dt10-box40-seed1", {**DEEP_BOX40, "time.t_end": 3500.0, "seed": 1},
+                ratios=(2.0, 1.5)),
         # three quarters of the paper's depth (450 small, ~16 d_s): between quick's half depth
         # (+13-32%) and the paper's, for a cheaper preset at depth
         *(Setting("candidate", f"depth16-dt10-seed{k}", {**DEEP_DT10, "particles.n_small": 450,

@@ -8,7 +8,8 @@ ratios each figure shows).
 - ``quick`` (the default, the README's main job): a small, short, softer version of the
   paper's chute (its caption's contact law at t_c 0.02, a 10 x 5 d_s box, half its depth,
   dt = t_c/10), chosen by issue 7's trade study (docs/trade.md) to run the whole figure set
-  on a 2-core machine in under 15 minutes (measured: 3 min 52 s, docs/reproduce.md).
+  on a 2-core machine in under 15 minutes (measured: 2 min 4 s with engine 2026.12.12-4,
+  3 min 52 s before; docs/reproduce.md).
 - ``paper-depth``: quick's chute at the paper's depth (600 small particles, ~22 d_s) with the
   run lengths that depth needs (t = 3000 at ratio 2 to 8000 at 1.1): P_s within a few per
   cent of the paper's at 1.5 and 2.0 (docs/trade.md), 34 minutes end to end on 2 cores
@@ -23,7 +24,8 @@ reduced chute (this scene at dt = t_c/50, four realisations), not the literal ``
 preset. Measured since: at the paper's depth and run long enough (t = 2500), the same chute
 gives P_s 27% lower at ratio 2 (7.07 against 9.70) and 11% lower at 1.5, close to the
 paper's own values, so quick's P_s are those of a half-depth flow, 13-32% above the paper's
-depth; ``paper-depth`` is the setting that matches the paper, at 8-16x quick's cost.
+depth; ``paper-depth`` is the setting that matches the paper, at ~17x quick's cost
+(34 against 2 minutes).
 The run lengths (``PAPER_DEPTH_T_END``) are measured at every ratio in ``paper-depth``'s chute
 (two complete sets and single long runs); ``paper`` and ``paper-as-run`` use them in the
 paper's own box and contact laws, where they are not measured (PROVISIONAL: their
@@ -218,16 +220,16 @@ PAPER_DEPTH_T_END = {1.1: 8000.0, 1.2: 7000.0, 1.3: 6000.0, 1.4: 4000.0, 1.5: 40
 
 
 def _paper_depth():
-    import dem
-
     # quick's chute at the paper's depth (600 small in 10 x 5 d_s, ~22 d_s deep) with the run
     # lengths the long runs measured (PAPER_DEPTH_T_END; docs/trade.md): at 1.5 and 2.0 its
     # P_s (dt = t_c/10, skin 0.3, three seeds: 6.63, 7.20) are within 1-2% of the chute at t_c/50
     # and 1-3% of the paper's eq. (13); 34 min end to end on 2 cores (1.9e10 particle-steps at
     # 4.5-6e6/s a run two at a time, engine 2026.12.12-4; about 50 min with the engine before).
-    # Skin 0.5 d_s instead of quick's 0.3 (the widest the 5 d_s box allows at ratio 2): the deep
-    # flow is fast and with 0.3 the list was rebuilt every 15-20 steps, every 9 late in a run;
-    # 0.5 is 2-12% faster fresh and 21% at t = 3000 (docs/dem.md). Only the list changes.
+    # Skin 0.5 d_s instead of quick's 0.3 (the widest the 5 d_s box allows at ratio 2): chosen
+    # when the list was rebuilt every 9-20 steps (0.5 was 2-21% faster); with the shear-frame
+    # rebuild test of engine 2026.12.12-4 the skin matters little (0.2-0.5 within the noise,
+    # docs/dem.md). Kept so the preset's scenes, and their run keys, stay the same. Only the
+    # list changes.
     q = _quick()
     base = q.base.replace(particles={"n_small": 600}, numerics={"skin": 0.5},
                           time={"t_end": 3000.0, "output_interval": 5.0, "checkpoint_interval": 250.0})
