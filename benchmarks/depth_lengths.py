@@ -42,7 +42,11 @@ GROUPS = {
     "deep, other ratios, dt t_c/10": "reduced/candidate-depth22-dt10-other-ratios",
     "deep 5 x 5 box, dt t_c/10": "reduced/candidate-depth22-dt10-box5-seed*",
     "deep 40 x 5 box, dt t_c/10": "reduced/candidate-depth22-dt10-box40*",
+    "deep 83.3 x 5 box, dt t_c/10": "reduced/candidate-depth22-dt10-box83",
     "paper preset": "paper/base",
+    # the two complete `segcal reproduce --preset paper-depth` sets (docs/reproduce.md), where present
+    "paper-depth set, engine -3": "../paper-depth",
+    "paper-depth set, engine -4": "../paper-depth-e4",
 }
 
 
@@ -74,13 +78,15 @@ def _profiles(run_dir, finished, preset):
     return dem.profiles(run_dir, width=preset.width, dz=preset.dz, save=finished)
 
 
-def analyse(out: Path):
+def analyse(out: Path, peclet_tolerance=None):
     import numpy as np
 
     from compare.presets import get_preset
     from compare.reproduce import analyse_profiles
 
     preset = get_preset("paper")   # the analysis settings are the same in every preset
+    if peclet_tolerance is not None:   # the steady test's tolerance as a fraction of P_s
+        preset = preset.replace(steady={**preset.steady, "peclet_tolerance": peclet_tolerance})
     rows, series = [], []
     for group, setting, run_dir, finished, scene in _runs(out):
         ds = _profiles(run_dir, finished, preset)
@@ -144,7 +150,8 @@ def plots(rows, series, img_dir: Path):
     from compare.fit import saturation_curve
 
     ratios = sorted({s["ratio"] for s in series})
-    colours = dict(zip(GROUPS, ("k", "tab:blue", "tab:blue", "tab:green", "tab:orange", "tab:purple", "tab:red")))
+    colours = dict(zip(GROUPS, ("k", "tab:blue", "tab:blue", "tab:green", "tab:orange", "tab:purple", "tab:cyan",
+                                "tab:red", "tab:brown", "tab:olive")))
     fig, axes = _grid(plt, len(ratios))
     for ax, ratio in zip(axes, ratios):
         seen = set()
@@ -195,16 +202,22 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=os.path.join(ROOT, "runs", "trade"))
     ap.add_argument("--img-dir", default=os.path.join(ROOT, "docs", "img"))
+    ap.add_argument("--peclet-tolerance", type=float, default=None,
+                    help="steady test's drift tolerance as this fraction of P_s (compare.steady.peclet_tolerance) "
+                         "instead of the presets' 10%% of the centre-of-mass gap; writes depth_lengths_ptol.csv, no plots")
     args = ap.parse_args(argv)
     out = Path(args.out)
-    rows, series = analyse(out)
+    rows, series = analyse(out, args.peclet_tolerance)
     if not rows:
         raise SystemExit(f"no runs of {', '.join(GROUPS.values())} under {out}")
     frame = pd.DataFrame(rows)
-    csv = out / "reduced" / "depth_lengths.csv"
+    csv = out / "reduced" / ("depth_lengths.csv" if args.peclet_tolerance is None else "depth_lengths_ptol.csv")
     frame.to_csv(csv.with_suffix(".tmp"), index=False)
     os.replace(csv.with_suffix(".tmp"), csv)
     print(table(rows))
+    if args.peclet_tolerance is not None:
+        print(f"wrote {csv}")
+        return
     img = Path(args.img_dir)
     img.mkdir(parents=True, exist_ok=True)
     plots(rows, series, img)

@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import stats
 
-__all__ = ["SteadyState", "NotSteadyError", "steady_state", "steady_window"]
+__all__ = ["SteadyState", "NotSteadyError", "peclet_tolerance", "steady_state", "steady_window"]
 
 
 class NotSteadyError(RuntimeError):
@@ -202,6 +202,49 @@ REL_TOLERANCE = 0.1
 #: Floor of the default tolerance [d_s]: at size ratio 1 the centres of mass do not separate,
 #: 10 % of their (chance) gap is ~0.01 d_s and no run could pass (docs/extremes.md).
 MIN_TOLERANCE = 0.1
+
+
+def peclet_tolerance(gap, depth, *, phi0=0.5, rel_peclet=0.1, min_tolerance=MIN_TOLERANCE, max_peclet=200.0):
+    """The drift of a centre of mass that is a change of ``rel_peclet`` in P_s, by eq. (7).
+
+    The default tolerance of :func:`steady_state` is 10 % of the gap between the centres of
+    mass. Where P_s saturates the gap hardly moves with it (eq. 7: d log gap / d log P_s is
+    0.98 at P_s = 1, 0.66 at 4.5, 0.43 at 7, 0.26 at 10), so 10 % of the gap allows ~23 % in
+    P_s at P_s = 7. This sets the tolerance from P_s instead: P_s is the value whose eq. (7)
+    profile over ``depth`` has the gap ``gap`` (both [d_s]), and the tolerance is the smaller
+    change of the two centres of mass when P_s changes by the fraction ``rel_peclet``:
+    ``rel_peclet * P * min(|dz_small/dP|, |dz_large/dP|) * depth``, at least
+    ``min_tolerance`` (near size ratio 1 P_s -> 0 and so would the tolerance). A gap at or
+    beyond eq. (7)'s at ``max_peclet`` is read as ``max_peclet``.
+
+    Returns (tolerance [d_s], P_s).
+    """
+    from scipy.optimize import brentq
+
+    from continuum.analytic import steady_centres_of_mass
+
+    if not (np.isfinite(depth) and depth > 0):
+        raise ValueError(f"depth = {depth!r}: must be finite and > 0 [d_s]")
+    if not 0 < rel_peclet < 1:
+        raise ValueError(f"rel_peclet = {rel_peclet!r}: must be in (0, 1)")
+    if not np.isfinite(gap):
+        raise ValueError(f"gap = {gap!r}: must be finite [d_s]")
+
+    def scaled_gap(p):
+        zs, zl = steady_centres_of_mass(phi0, p)
+        return zl - zs
+
+    g = gap / depth
+    if g <= 0:
+        return float(min_tolerance), 0.0
+    peclet = max_peclet if g >= scaled_gap(max_peclet) else brentq(lambda p: scaled_gap(p) - g, 0.0, max_peclet,
+                                                                     xtol=1e-6 * max(1.0, g))
+    h = 1e-3 * max(peclet, 1e-3)
+    lo = steady_centres_of_mass(phi0, max(peclet - h, 0.0))
+    hi = steady_centres_of_mass(phi0, peclet + h)
+    step = peclet + h - max(peclet - h, 0.0)
+    slope = min(abs(hi[0] - lo[0]), abs(hi[1] - lo[1])) / step
+    return max(rel_peclet * peclet * slope * depth, float(min_tolerance)), float(peclet)
 
 
 def steady_state(t, series, *, n_blocks=8, alpha=0.05, min_tail=0.25, noise_tail=0.5,

@@ -8,6 +8,7 @@ with a prescribed down-slope velocity.
 from continuum.analytic import (
     diffusion_series,
     shock_solution,
+    steady_centres_of_mass,
     steady_profile,
     steady_profile_mean,
 )
@@ -15,6 +16,7 @@ from continuum.analytic import (
 __all__ = [
     "diffusion_series",
     "shock_solution",
+    "steady_centres_of_mass",
     "steady_profile",
     "steady_profile_mean",
 ]

@@ -3,6 +3,7 @@
 - ``steady_profile``: the steady state with no flux through zhat = 0 and 1 (eq. 7, Gray &
   Chugunov 2006), written as a logistic so that it cannot overflow for any P_s.
 - ``steady_profile_mean``: its exact integral over [0, 1] (equals phi0: eq. 10).
+- ``steady_centres_of_mass``: the small and large particles' centres of mass in that profile.
 - ``shock_solution``: D_r = 0 from a uniform start, the kinematic shocks of Gray & Thornton
   (2005); with x / u in place of t it is also the steady chute with uniform velocity.
 - ``diffusion_series``: S_r = 0 from a step, the cosine series of diffusion between no-flux walls.
@@ -83,6 +84,24 @@ def steady_profile_mean(phi0, peclet, z_low=0.0, z_high=1.0):
     z = z_low + 0.5 * width * (nodes + 1.0)
     gauss = 0.5 * np.tensordot(expit(c[..., None] + (phi0[..., None] - z) * peclet[..., None]), weights, axes=1)
     return np.where(steep, exact, gauss)
+
+
+def steady_centres_of_mass(phi0, peclet, n=20001):
+    """Centres of mass (zhat) of the small and the large particles in the steady state, eq. (7).
+
+    ``int z phi dz / phi0`` and ``int z (1 - phi) dz / (1 - phi0)`` over [0, 1] (eq. 10 gives
+    the denominators), by the trapezoid rule on ``n`` points: the profile is a logistic of
+    width 1 / P_s, resolved to 1e-6 for P_s up to ~1000 with the default. P_s = 0 gives 1/2
+    for both; as P_s grows they tend to phi0 / 2 and (1 + phi0) / 2 (gap 1/2).
+
+    Returns (z_small, z_large) as floats.
+    """
+    phi0 = float(check_fraction("phi0", phi0, open_interval=True))
+    peclet = float(check_nonnegative("peclet", peclet))
+    z = np.linspace(0.0, 1.0, int(n))
+    phi = steady_profile(z, phi0, peclet)
+    return (float(np.trapezoid(z * phi, z)) / phi0,
+            float(np.trapezoid(z * (1.0 - phi), z)) / (1.0 - phi0))
 
 
 def shock_solution(z, t, phi0, S_r):

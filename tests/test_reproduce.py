@@ -247,3 +247,24 @@ def test_arrested_flow_is_flagged(preset):
     ds["velocity_x"] = xr.ones_like(ds.density)
     b = R.analyse_profiles(ds, preset)
     assert b.row["status"] == "ok" and b.row["velocity"] == pytest.approx(1.0)
+
+
+def test_peclet_tolerance_in_the_preset_sets_the_com_tolerance(preset):
+    """``steady = {..., "peclet_tolerance": 0.1}`` replaces the default tolerance (10 % of the
+    centre-of-mass gap) by the centre-of-mass shift of 10 % in P_s (eq. 7, from the run's gap
+    and depth over its last half; compare.steady.peclet_tolerance)."""
+    from compare.bounds import flow_bounds
+    from compare.steady import peclet_tolerance
+    from dem.profiles import time_average
+
+    ds = synthetic_profiles(2.0, 3.0, nt=160, t_end=800.0)   # gap 4 d_s over ~10 d_s
+    b = flow_bounds(time_average(ds, 400.0, 800.0), kappa=preset.kappa)
+    plain = R.analyse_profiles(ds, preset)
+    assert plain.steady.steady and plain.steady.tolerance == pytest.approx(0.4, rel=0.1)
+    for rel in (0.1, 0.3):
+        strict = R.analyse_profiles(ds, preset.replace(steady={**preset.steady, "peclet_tolerance": rel}))
+        expect, p = peclet_tolerance(float((ds.com_large - ds.com_small)[80:].mean()), float(b.s_f - b.b),
+                                     rel_peclet=rel)
+        assert 5 < p < 10 and strict.steady.tolerance == pytest.approx(expect, rel=1e-9)
+        assert f"within {strict.steady.tolerance:g}" in strict.row["note"]
+    assert 0.1 <= R._steady_keywords(ds, preset.replace(steady={"peclet_tolerance": 0.1}))["tolerance"] < 0.2

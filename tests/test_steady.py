@@ -128,3 +128,84 @@ def test_bad_input(kwargs, match):
     args.update(kwargs)
     with pytest.raises(ValueError, match=match):
         steady_state(args.pop("t"), args.pop("series"), **args)
+
+
+# ------------------------------------------------------------------ tolerance in P_s terms
+@pytest.mark.parametrize("phi0", [0.3, 0.5, 0.8])
+def test_steady_centres_of_mass_against_quadrature_and_limits(phi0):
+    """eq. (7)'s centres of mass against adaptive quadrature; the column's total centre of mass
+    is 1/2 at every P_s (the solid fraction is uniform); the limits P_s = 0 and large P_s."""
+    from scipy.integrate import quad
+
+    from continuum import steady_centres_of_mass, steady_profile
+
+    for p in (0.0, 0.5, 3.0, 7.35, 40.0):
+        zs, zl = steady_centres_of_mass(phi0, p)
+        f = lambda z: float(steady_profile(z, phi0, p))  # noqa: E731
+        assert zs == pytest.approx(quad(lambda z: z * f(z), 0, 1, points=[phi0], limit=200)[0] / phi0, abs=1e-7)
+        assert zl == pytest.approx(quad(lambda z: z * (1 - f(z)), 0, 1, points=[phi0], limit=200)[0] / (1 - phi0),
+                                   abs=1e-7)
+        assert phi0 * zs + (1 - phi0) * zl == pytest.approx(0.5, abs=1e-9)
+    assert steady_centres_of_mass(phi0, 0.0) == pytest.approx((0.5, 0.5), abs=1e-12)
+    assert steady_centres_of_mass(phi0, 1e4) == pytest.approx((phi0 / 2, (1 + phi0) / 2), abs=1e-3)
+
+
+@pytest.mark.parametrize("peclet", [1.0, 3.0, 7.35, 12.0])
+def test_peclet_tolerance_is_the_com_shift_of_that_change_in_peclet(peclet):
+    """The gap of eq. (7) at P_s over a 22 d_s flow gives back P_s, and the tolerance for 10 %
+    is the smaller of the two centres of mass' shifts when P_s changes by 10 % (to first
+    order: between the actual shifts for +10 % and -10 %)."""
+    from continuum import steady_centres_of_mass
+    from compare.steady import peclet_tolerance
+
+    depth = 22.0
+    zs, zl = steady_centres_of_mass(0.5, peclet)
+    tol, p = peclet_tolerance((zl - zs) * depth, depth, rel_peclet=0.1, min_tolerance=0.0)
+    assert p == pytest.approx(peclet, rel=1e-4)
+    shifts = []
+    for f in (1.1, 0.9):
+        zs2, zl2 = steady_centres_of_mass(0.5, peclet * f)
+        shifts.append(min(abs(zs2 - zs), abs(zl2 - zl)) * depth)
+    assert min(shifts) <= tol <= max(shifts) and max(shifts) < 1.35 * min(shifts)
+    # saturation: the tolerance in d_s falls as P_s grows past ~5 (eq. 7 saturates)
+    assert peclet_tolerance((zl - zs) * depth, depth)[0] < 0.5 * 0.1 * (zl - zs) * depth or peclet < 2
+
+
+def test_peclet_tolerance_floor_and_bad_input():
+    from compare.steady import peclet_tolerance
+
+    assert peclet_tolerance(0.0, 10.0) == (0.1, 0.0)          # no gap: the floor
+    assert peclet_tolerance(-0.3, 10.0, min_tolerance=0.05)[0] == 0.05
+    tol, p = peclet_tolerance(6.0, 10.0)                       # beyond full segregation
+    assert p == 200.0 and tol == 0.1
+    for kwargs, match in (({"depth": 0.0}, "depth"), ({"depth": float("nan")}, "depth"),
+                          ({"rel_peclet": 1.5}, "rel_peclet"), ({"gap": float("inf")}, "gap")):
+        args = {"gap": 2.0, "depth": 10.0, **kwargs}
+        with pytest.raises(ValueError, match=match):
+            peclet_tolerance(args.pop("gap"), args.pop("depth"), **args)
+
+
+def _deep(rng, gap, creep, sd, tau):
+    """COM series of a flow 22 d_s deep (t = 0 .. 3000, every 10), ``gap`` d_s apart, each
+    centre creeping outwards at ``creep`` d_s per unit time, AR(1) noise."""
+    t = np.arange(0.0, 3000.0, 10.0)
+    return t, {"small": 11.0 - gap / 2 - creep * t + ar1(rng, t.size, sd, tau),
+               "large": 11.0 + gap / 2 + creep * t + ar1(rng, t.size, sd, tau)}
+
+
+def test_peclet_tolerance_rejects_the_creep_that_the_gap_tolerance_passes():
+    """A deep, nearly saturated flow (gap 9 d_s of 22: P_s ~ 8): each centre creeping 0.6 d_s
+    over the run takes P_s from 8 to 13 (eq. 7). 10 % of the gap (0.9 d_s) lets most such runs
+    pass; 10 % of P_s (~0.16 d_s) none; and a still flow with quiet centres (AR(1) sd 0.05 d_s:
+    a box 4-9x the 10 x 5 d_s one) passes the P_s tolerance nearly always. (With the 10 x 5
+    box's noise, sd ~0.1-0.15 d_s, it rejects most still runs too: benchmarks/steady_tolerance.py.)"""
+    from compare.steady import peclet_tolerance
+
+    tol, p = peclet_tolerance(9.0, 22.0)
+    assert 0.12 < tol < 0.2 and 7 < p < 9
+    rng = np.random.default_rng(1)
+    creeping = [_deep(rng, 9.0, 0.6 / 3000, 0.05, 5) for _ in range(20)]
+    assert sum(steady_state(t, y).steady for t, y in creeping) >= 10
+    assert sum(steady_state(t, y, tolerance=tol).steady for t, y in creeping) <= 1
+    still = [_deep(rng, 9.0, 0.0, 0.05, 5) for _ in range(20)]
+    assert sum(steady_state(t, y, tolerance=tol).steady for t, y in still) >= 18
