@@ -5,7 +5,7 @@ in P_s terms").
 A flow 22 d_s deep (the paper's), centres of mass 9 d_s apart (ratio 2: P_s ~ 8 by eq. 7),
 t = 0 .. 3000 every 10 (the paper-depth preset's output), AR(1) noise on each centre. The
 default tolerance is 10 % of the gap (0.9 d_s); ``compare.steady.peclet_tolerance`` gives the
-centre-of-mass shift of 10 % in P_s (~0.16 d_s). Each centre creeps outwards by 0.3 or 0.6
+centre-of-mass shift of 10 % or 20 % in P_s (~0.16, 0.32 d_s). Each centre creeps outwards by 0.3 or 0.6
 d_s over the run (P_s 8.0 -> 9.9 or 13.4 by its end). Prints the fraction called steady for
 each noise level, creep and tolerance.
 
@@ -47,20 +47,22 @@ def main(argv=None):
     ap.add_argument("--runs", type=int, default=30, help="realisations per cell (default 30)")
     args = ap.parse_args(argv)
     tol, peclet = peclet_tolerance(GAP, DEPTH)
+    tol2 = peclet_tolerance(GAP, DEPTH, rel_peclet=0.2)[0]
     print(f"depth {DEPTH} d_s, gap {GAP} d_s: P_s {peclet:.2f}; tolerance: default {0.1 * GAP:.2f} d_s "
-          f"(10% of the gap), P_s terms {tol:.3f} d_s (10% of P_s)")
+          f"(10% of the gap), P_s terms {tol:.3f} d_s (10% of P_s), {tol2:.3f} d_s (20%)")
     for creep in CREEPS[1:]:
         print(f"creep {creep} d_s per centre: P_s {peclet:.2f} -> {peclet_tolerance(GAP + 2 * creep, DEPTH)[1]:.2f} "
               f"over the run")
-    print(f"{'noise sd':>9} {'tau':>4} {'creep':>6} {'default':>8} {'P_s 10%':>8}   (fraction called steady, "
-          f"{args.runs} runs)")
+    print(f"{'noise sd':>9} {'tau':>4} {'creep':>6} {'default':>8} {'P_s 10%':>8} {'P_s 20%':>8}   (fraction "
+          f"called steady, {args.runs} runs)")
     rng = np.random.default_rng(2026)
     for sd, tau in NOISES:
         for creep in CREEPS:
             runs = [series(rng, creep, sd, tau) for _ in range(args.runs)]
             plain = np.mean([steady_state(T, y).steady for y in runs])
             strict = np.mean([steady_state(T, y, tolerance=tol).steady for y in runs])
-            print(f"{sd:9.3f} {tau:4d} {creep:6.2f} {plain:8.2f} {strict:8.2f}")
+            loose = np.mean([steady_state(T, y, tolerance=tol2).steady for y in runs])
+            print(f"{sd:9.3f} {tau:4d} {creep:6.2f} {plain:8.2f} {strict:8.2f} {loose:8.2f}")
 
 
 if __name__ == "__main__":

@@ -622,7 +622,8 @@ def fit_profiles(profiles, *, window=None, n_blocks=5, kappa=0.01, require_stead
         Without ``window``: raise :class:`compare.NotSteadyError` if the run is not steady
         (default), else average over the last quarter and say so in ``result["steady"]``.
     steady_kwargs : dict, optional
-        Passed to :func:`compare.steady_state`.
+        Passed to :func:`compare.steady_state` (a ``peclet_tolerance`` is resolved first:
+        :func:`compare.steady.steady_keywords`).
 
     Returns
     -------
@@ -636,12 +637,12 @@ def fit_profiles(profiles, *, window=None, n_blocks=5, kappa=0.01, require_stead
         ``n_blocks_used`` (blocks after merging; None without blocks).
     """
     from compare.bounds import flow_bounds, scale
-    from compare.steady import steady_state
+    from compare.steady import steady_keywords, steady_state
     from dem.profiles import block_average, time_average
 
     st = None
     if window is None:
-        st = steady_state(profiles.t.values, profiles, **(steady_kwargs or {}))
+        st = steady_state(profiles.t.values, profiles, **steady_keywords(profiles, steady_kwargs, kappa=kappa))
         if st.steady:
             window = st.window
         elif require_steady:

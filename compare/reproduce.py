@@ -177,37 +177,11 @@ def analyse_profiles(profiles, preset, *, size_ratio=None, name="", fit_unsteady
 
 
 def _steady_keywords(profiles, preset):
-    """``preset.steady`` for :func:`compare.steady_state`; its ``peclet_tolerance`` (a fraction
-    of P_s) becomes the centre-of-mass ``tolerance`` of :func:`compare.steady.peclet_tolerance`,
-    from the gap and the flow depth (eqs. 11-12) over the run's last half (where
-    :func:`compare.steady_state` measures the gap for its own default). No depth (a flow
-    without a surface): the default tolerance."""
-    from compare.bounds import flow_bounds
-    from compare.steady import MIN_TOLERANCE, peclet_tolerance
-    from dem.profiles import time_average
+    """``preset.steady`` for :func:`compare.steady_state` (its ``peclet_tolerance`` resolved:
+    :func:`compare.steady.steady_keywords`)."""
+    from compare.steady import steady_keywords
 
-    kw = dict(preset.steady)
-    rel = kw.pop("peclet_tolerance", None)
-    if rel is None or "tolerance" in kw:
-        return kw
-    t = profiles.t.values
-    t0 = float(t[0] + (1.0 - kw.get("noise_tail", 0.5)) * (t[-1] - t[0]))
-    tail = profiles.sel(t=slice(t0, None))
-    b = flow_bounds(time_average(profiles, t0, float(t[-1])), kappa=preset.kappa)
-    depth = float(b.s_f) - float(b.b)
-    gap = float((tail["com_large"] - tail["com_small"]).mean())
-    if not (math.isfinite(depth) and depth > 0 and math.isfinite(gap)):
-        return kw
-    a = profiles.attrs
-    phi0 = 0.5
-    if a.get("n_small") and "n_large" in a and a.get("size_ratio"):
-        n_s, v_l = float(a["n_small"]), float(a["n_large"]) * float(a["size_ratio"]) ** 3
-        phi0 = n_s / (n_s + v_l)
-    kw["tolerance"] = peclet_tolerance(gap, depth, phi0=phi0, rel_peclet=rel,
-                                       min_tolerance=kw.get("min_tolerance", MIN_TOLERANCE))[0]
-    kw.pop("rel_tolerance", None)
-    kw.pop("min_tolerance", None)
-    return kw
+    return steady_keywords(profiles, preset.steady, kappa=preset.kappa)
 
 
 def _mean_speed(profiles, window):

@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import stats
 
-__all__ = ["SteadyState", "NotSteadyError", "peclet_tolerance", "steady_state", "steady_window"]
+__all__ = ["SteadyState", "NotSteadyError", "peclet_tolerance", "steady_keywords", "steady_state", "steady_window"]
 
 
 class NotSteadyError(RuntimeError):
@@ -245,6 +245,43 @@ def peclet_tolerance(gap, depth, *, phi0=0.5, rel_peclet=0.1, min_tolerance=MIN_
     step = peclet + h - max(peclet - h, 0.0)
     slope = min(abs(hi[0] - lo[0]), abs(hi[1] - lo[1])) / step
     return max(rel_peclet * peclet * slope * depth, float(min_tolerance)), float(peclet)
+
+
+def steady_keywords(profiles, steady, *, kappa=0.01):
+    """Keywords for :func:`steady_state` from ``steady`` (a preset's ``steady`` dict), with its
+    ``peclet_tolerance`` (a fraction of P_s) turned into the centre-of-mass ``tolerance`` of
+    :func:`peclet_tolerance`: the gap over the run's last ``noise_tail`` (where
+    :func:`steady_state` measures the gap for its own default) and the flow depth s_f - b
+    (eqs. 11-12, ``kappa``) of the profiles averaged over it; phi0 from the profiles' attrs
+    (``n_small``, ``n_large``, ``size_ratio``; else 1/2). Without a finite depth and gap (a
+    flow without a surface) the default tolerance stays. An explicit ``tolerance`` wins."""
+    import math
+
+    from compare.bounds import flow_bounds
+    from dem.profiles import time_average
+
+    kw = dict(steady or {})
+    rel = kw.pop("peclet_tolerance", None)
+    if rel is None or "tolerance" in kw:
+        return kw
+    t = profiles.t.values
+    t0 = float(t[0] + (1.0 - kw.get("noise_tail", 0.5)) * (t[-1] - t[0]))
+    tail = profiles.sel(t=slice(t0, None))
+    b = flow_bounds(time_average(profiles, t0, float(t[-1])), kappa=kappa)
+    depth = float(b.s_f) - float(b.b)
+    gap = float((tail["com_large"] - tail["com_small"]).mean())
+    if not (math.isfinite(depth) and depth > 0 and math.isfinite(gap)):
+        return kw
+    a = profiles.attrs
+    phi0 = 0.5
+    if a.get("n_small") and "n_large" in a and a.get("size_ratio"):
+        n_s, v_l = float(a["n_small"]), float(a["n_large"]) * float(a["size_ratio"]) ** 3
+        phi0 = n_s / (n_s + v_l)
+    kw["tolerance"] = peclet_tolerance(gap, depth, phi0=phi0, rel_peclet=rel,
+                                       min_tolerance=kw.get("min_tolerance", MIN_TOLERANCE))[0]
+    kw.pop("rel_tolerance", None)
+    kw.pop("min_tolerance", None)
+    return kw
 
 
 def steady_state(t, series, *, n_blocks=8, alpha=0.05, min_tail=0.25, noise_tail=0.5,

@@ -259,7 +259,10 @@ def profiles(run_dir, *, z=None, dz=0.1, width=0.5, stress="auto", t_min=-np.inf
     ds.attrs["stress_option"] = stress
     if save:
         tmp = path + ".tmp"
-        ds.to_netcdf(tmp, engine="h5netcdf")
+        # lossless gzip: the grid reaches far above the surface, where the fields are zero
+        # (a 3000-unit run was ~150 MB uncompressed)
+        encoding = {k: {"zlib": True, "complevel": 4} for k, v in ds.data_vars.items() if v.ndim}
+        ds.to_netcdf(tmp, engine="h5netcdf", encoding=encoding)
         os.replace(tmp, path)
     return ds
 

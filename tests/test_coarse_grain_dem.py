@@ -55,6 +55,21 @@ def test_steady_flow_stress_is_lithostatic(run_dir):
     assert trapezoid(prof.volume.isel(t=-1), z) * area == pytest.approx(vol, rel=1e-6)
 
 
+def test_saved_profiles_are_compressed_and_lossless(run_dir):
+    """profiles.nc is gzip-compressed (zero above the surface) and reads back bit for bit."""
+    import h5py
+    import xarray as xr
+
+    fresh = dem.profiles(run_dir, recompute=True)
+    with xr.open_dataset(run_dir / "profiles.nc", engine="h5netcdf") as saved:
+        xr.testing.assert_identical(saved.load(), fresh)
+    with h5py.File(run_dir / "profiles.nc", "r") as f:
+        assert f["phi"].compression == "gzip"
+        stored = sum(f[k].id.get_storage_size() for k in f if f[k].ndim == 2)
+        raw = sum(f[k].size * f[k].dtype.itemsize for k in f if f[k].ndim == 2)
+    assert stored < 0.7 * raw
+
+
 def test_cli_profiles_and_fit(run_dir, capsys):
     assert main(["profiles", str(run_dir)]) == 0
     out = capsys.readouterr().out

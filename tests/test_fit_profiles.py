@@ -57,3 +57,19 @@ def test_a_drifting_run_is_refused_not_fitted():
     assert not res["steady"].steady and res["window"][0] >= 0.74 * 995
     res = fit_profiles(ds, window=(500, 995))
     assert res["steady"] is None and res["window"] == (500.0, 995.0)
+
+
+def test_steady_kwargs_take_the_tolerance_in_peclet_terms():
+    """``steady_kwargs={"peclet_tolerance": 0.1}`` (as a preset's ``steady``): the drift
+    tolerance is the centre-of-mass shift of 10 % in P_s by eq. (7) over this run's depth and
+    gap (compare.steady.peclet_tolerance), not 10 % of the gap; a creep that the default
+    passes is then refused."""
+    from compare.steady import peclet_tolerance
+
+    still = fit_profiles(synthetic_run(), steady_kwargs={"peclet_tolerance": 0.1})["steady"]
+    assert still.steady and still.tolerance == pytest.approx(peclet_tolerance(6.0, 20.0)[0], rel=0.02)
+    assert fit_profiles(synthetic_run())["steady"].tolerance == pytest.approx(0.6, rel=0.02)
+    creep = synthetic_run(drift=0.0004)
+    assert fit_profiles(creep)["steady"].steady
+    with pytest.raises(NotSteadyError):
+        fit_profiles(creep, steady_kwargs={"peclet_tolerance": 0.1})
