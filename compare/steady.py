@@ -262,6 +262,8 @@ def steady_keywords(profiles, steady, *, kappa=0.01):
 
     kw = dict(steady or {})
     rel = kw.pop("peclet_tolerance", None)
+    if rel is not None and not (isinstance(rel, (int, float)) and 0 < rel < 1):
+        raise ValueError(f"steady.peclet_tolerance = {rel!r}: must be a fraction of P_s in (0, 1)")
     if rel is None or "tolerance" in kw:
         return kw
     t = profiles.t.values

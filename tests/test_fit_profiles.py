@@ -73,3 +73,5 @@ def test_steady_kwargs_take_the_tolerance_in_peclet_terms():
     assert fit_profiles(creep)["steady"].steady
     with pytest.raises(NotSteadyError):
         fit_profiles(creep, steady_kwargs={"peclet_tolerance": 0.1})
+    with pytest.raises(ValueError, match="peclet_tolerance = 10"):
+        fit_profiles(creep, steady_kwargs={"peclet_tolerance": 10})
