@@ -158,6 +158,10 @@ def _add_fit(sub):
     p.add_argument("--width", type=float, default=0.5, help="Gaussian width, d_s (default 0.5)")
     p.add_argument("--dz", type=float, default=0.1, help="grid spacing, d_s (default 0.1)")
     p.add_argument("--force", action="store_true", help="fit the last quarter even if not steady")
+    p.add_argument("--peclet-tolerance", type=float, default=None, metavar="F",
+                   help="steady test's drift tolerance as this fraction of P_s by eq. (7) (0.2 "
+                        "suits quiet, large-box runs) instead of 10%% of the centre-of-mass gap; "
+                        "docs/profiles.md")
     p.add_argument("--out-dir", default=None, help="figure folder (default RUN_DIR/figures)")
     p.add_argument("--transient", action="store_true",
                    help="fit S_r and D_r jointly to the transient (eq. 6) instead: each profile "
@@ -183,8 +187,10 @@ def _run_fit(args):
                           width=args.width, dz=args.dz, out_dir=args.out_dir)
         return
     try:
+        steady = None if args.peclet_tolerance is None else {"peclet_tolerance": args.peclet_tolerance}
         fit_command(args.run_dir, window=args.window, n_blocks=args.n_blocks, kappa=args.kappa,
-                    width=args.width, dz=args.dz, force=args.force, out_dir=args.out_dir)
+                    width=args.width, dz=args.dz, force=args.force, out_dir=args.out_dir,
+                    steady_kwargs=steady)
     except NotSteadyError as err:
         print(f"segcal fit: {args.run_dir}: NOT STEADY, not fitted: {err}", file=sys.stderr)
         raise SystemExit(3) from None

@@ -699,11 +699,12 @@ def _ci_text(fit):
 
 
 def fit_command(run_dir, *, window=None, n_blocks=5, kappa=0.01, width=0.5, dz=0.1,
-                force=False, out_dir=None, echo=print):
+                force=False, out_dir=None, echo=print, steady_kwargs=None):
     """``segcal fit RUN_DIR``: P_s for zhat_f and zhat_d, ``fit.json`` and Fig. 4.
 
     Raises :class:`compare.NotSteadyError` when the run is not steady (unless ``force`` or
-    a ``window`` is given). Returns the :func:`fit_profiles` result.
+    a ``window`` is given). ``steady_kwargs`` go to the steady test (:func:`fit_profiles`).
+    Returns the :func:`fit_profiles` result.
     """
     import json
     import os
@@ -715,7 +716,7 @@ def fit_command(run_dir, *, window=None, n_blocks=5, kappa=0.01, width=0.5, dz=0
 
     ds = dem_profiles(run_dir, width=width, dz=dz)
     res = fit_profiles(ds, window=window, n_blocks=n_blocks, kappa=kappa,
-                       require_steady=not force)
+                       require_steady=not force, steady_kwargs=steady_kwargs)
     st = res["steady"]
     if st is not None:
         echo(st.reason if st.steady else "NOT STEADY (fitted anyway, --force): " + st.reason)

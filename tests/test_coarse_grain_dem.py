@@ -82,3 +82,16 @@ def test_cli_profiles_and_fit(run_dir, capsys):
     rec = json.loads((run_dir / "fit.json").read_text())
     assert rec["f"]["ci95"][0] <= rec["f"]["peclet"] <= rec["f"]["ci95"][1]
     assert (run_dir / "figures" / "fig4_profiles.png").exists()
+
+
+def test_cli_fit_takes_the_steady_tolerance_in_peclet_terms(run_dir, capsys):
+    """``segcal fit --peclet-tolerance F``: the steady test's tolerance is then F of P_s (eq. 7,
+    compare.steady.peclet_tolerance), named in its verdict; a value outside (0, 1) is refused."""
+    from compare.steady import steady_keywords
+
+    prof = dem.profiles(run_dir)
+    tol = steady_keywords(prof, {"peclet_tolerance": 0.2})["tolerance"]
+    assert main(["fit", str(run_dir), "--force", "--peclet-tolerance", "0.2"]) == 0
+    assert f"{tol:.3g}" in capsys.readouterr().out
+    assert main(["fit", str(run_dir), "--force", "--peclet-tolerance", "2"]) == 2
+    assert "peclet_tolerance = 2" in capsys.readouterr().err
