@@ -125,14 +125,14 @@ def analyse_profiles(profiles, preset, *, size_ratio=None, name="", fit_unsteady
     """
     from compare.bounds import flow_bounds
     from compare.fit import fit_profiles
-    from compare.steady import steady_state
+    from compare.steady import steady_keywords, steady_state
     from dem.profiles import time_average
 
     ratio = float(size_ratio if size_ratio is not None else profiles.attrs.get("size_ratio", math.nan))
     row = _empty_row(ratio, name)
     t = profiles.t.values
     try:
-        st = steady_state(t, profiles, **_steady_keywords(profiles, preset))
+        st = steady_state(t, profiles, **steady_keywords(profiles, preset.steady, kappa=preset.kappa))
         reason = st.reason
     except ValueError as err:  # too short a series to judge
         st, reason = None, f"not steady: cannot judge steady state ({err})"
@@ -174,14 +174,6 @@ def analyse_profiles(profiles, preset, *, size_ratio=None, name="", fit_unsteady
     b = out.bounds
     row.update(base=float(b.b), surface=float(b.s_f), dense_surface=float(b.s_d))
     return out
-
-
-def _steady_keywords(profiles, preset):
-    """``preset.steady`` for :func:`compare.steady_state` (its ``peclet_tolerance`` resolved:
-    :func:`compare.steady.steady_keywords`)."""
-    from compare.steady import steady_keywords
-
-    return steady_keywords(profiles, preset.steady, kappa=preset.kappa)
 
 
 def _mean_speed(profiles, window):

@@ -254,7 +254,7 @@ def test_peclet_tolerance_in_the_preset_sets_the_com_tolerance(preset):
     centre-of-mass gap) by the centre-of-mass shift of 10 % in P_s (eq. 7, from the run's gap
     and depth over its last half; compare.steady.peclet_tolerance)."""
     from compare.bounds import flow_bounds
-    from compare.steady import peclet_tolerance
+    from compare.steady import peclet_tolerance, steady_keywords
     from dem.profiles import time_average
 
     ds = synthetic_profiles(2.0, 3.0, nt=160, t_end=800.0)   # gap 4 d_s over ~10 d_s
@@ -267,4 +267,4 @@ def test_peclet_tolerance_in_the_preset_sets_the_com_tolerance(preset):
                                      rel_peclet=rel)
         assert 5 < p < 10 and strict.steady.tolerance == pytest.approx(expect, rel=1e-9)
         assert f"within {strict.steady.tolerance:g}" in strict.row["note"]
-    assert 0.1 <= R._steady_keywords(ds, preset.replace(steady={"peclet_tolerance": 0.1}))["tolerance"] < 0.2
+    assert 0.1 <= steady_keywords(ds, {"peclet_tolerance": 0.1}, kappa=preset.kappa)["tolerance"] < 0.2
