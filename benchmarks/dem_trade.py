@@ -88,6 +88,7 @@ class Setting:
     preset: str | None = None       # a different base preset (the ``quick`` row)
     dem: bool = True                # False: re-analysis of the base runs
     extends: str | None = None      # a setting whose finished runs (same scene but t_end) this one continues
+    per_ratio: dict = field(default_factory=dict)  # full field name -> one value per ratio (zipped)
 
     @property
     def name(self) -> str:
@@ -172,6 +173,14 @@ DEEP_BOX40 = {**DEEP_DT10, "particles.n_small": 2400, "box.length": 40.0}
 DEEP_BOX83 = {**DEEP_DT10, "particles.n_small": 5000, "box.length": 83.3}
 
 
+def _paper_eq13(ratio):
+    """The paper's P_s(size ratio), eq. (13) with its P_max 7.35 and k 5.21: the guesses of the
+    ``profile`` starts (not a reference: the runs test whether their P_s forgets the guess)."""
+    from compare.fit import saturation_curve
+
+    return float(saturation_curve(ratio, 7.35, 5.21))
+
+
 def _base_reduced():
     s = (
         Setting("base", "reduced"),
@@ -233,6 +242,16 @@ def _base_reduced():
         # (+13-32%) and the paper's, for a cheaper preset at depth
         *(Setting("candidate", f"depth16-dt10-seed{k}", {**DEEP_DT10, "particles.n_small": 450,
                   "time.t_end": 2500.0, **({"seed": k} if k else {})}, ratios=(2.0, 1.5)) for k in range(3)),
+        # a start near the steady state: eq. (7) at a guessed P_s (start.kind = "profile"), the
+        # guess the paper's eq. (13) curve times 0.6 (from below) or 1.4 (from above): does the
+        # deep chute get steady sooner, and does its P_s forget the guess?
+        *(Setting("candidate", f"depth22-dt10-profile-{side}", {**DEEP_DT10, "time.t_end": 2000.0,
+                  "start.kind": "profile"}, ratios=(2.0, 1.5),
+                  per_ratio={"start.peclet": tuple(round(f * _paper_eq13(r), 2) for r in (2.0, 1.5))})
+          for side, f in (("low", 0.6), ("high", 1.4))),
+        Setting("candidate", "depth22-dt10-profile-1.1", {**DEEP_DT10, "time.t_end": 3000.0,
+                "start.kind": "profile"}, ratios=(1.1, 1.1),
+                per_ratio={"start.peclet": tuple(round(f * _paper_eq13(1.1), 2) for f in (0.6, 1.4))}),
         Setting("width", "0.25", analysis={"width": 0.25}, dem=False),
         Setting("width", "1.0", analysis={"width": 1.0}, dem=False),
         Setting("window", "50", analysis={"window_length": 50.0}, dem=False),
@@ -292,8 +311,13 @@ def sweep_table(base: Base, setting: Setting) -> dict:
             continue
         sec, key = k.split(".", 1)
         nested.setdefault(sec, {})[key] = v
-    out = {"preset": preset, "mode": "grid", "out": setting.name,
-           "sweep": {"size_ratio": [float(r) for r in setting.ratios]}}
+    swept = {"size_ratio": [float(r) for r in setting.ratios]}
+    for k, values in setting.per_ratio.items():
+        if len(values) != len(setting.ratios):
+            raise ValueError(f"setting {setting.name}: per_ratio[{k!r}] needs one value per ratio")
+        swept[k] = list(values)
+    out = {"preset": preset, "mode": "zip" if setting.per_ratio else "grid", "out": setting.name,
+           "sweep": swept}
     if nested:
         out["scene"] = nested
     return out

@@ -32,7 +32,7 @@ os.environ.setdefault("NUMBA_CACHE_DIR", os.path.join(os.path.dirname(os.path.ab
 
 ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
 PAPER_FIT = (7.35, 5.21)   # the paper's P_max and k of eq. (13), for reference
-CUTS = (500.0, 1000.0, 1500.0, 2000.0, 2500.0, 3000.0, 4000.0, 6000.0, 8000.0)
+CUTS = (250.0, 500.0, 750.0, 1000.0, 1250.0, 1500.0, 2000.0, 2500.0, 3000.0, 4000.0, 6000.0, 8000.0)
 
 #: run groups: label -> glob of settings under OUT/reduced (or OUT/paper for the paper preset)
 GROUPS = {
@@ -43,6 +43,9 @@ GROUPS = {
     "deep 5 x 5 box, dt t_c/10": "reduced/candidate-depth22-dt10-box5-seed*",
     "deep 40 x 5 box, dt t_c/10": "reduced/candidate-depth22-dt10-box40*",
     "deep 83.3 x 5 box, dt t_c/10": "reduced/candidate-depth22-dt10-box83",
+    "deep, profile start (eq. 7 at 0.6x eq. 13)": "reduced/candidate-depth22-dt10-profile-low",
+    "deep, profile start (eq. 7 at 1.4x eq. 13)": "reduced/candidate-depth22-dt10-profile-high",
+    "deep 1.1, profile start (0.6x, 1.4x eq. 13)": "reduced/candidate-depth22-dt10-profile-1.1",
     "paper preset": "paper/base",
     # the two complete `segcal reproduce --preset paper-depth` sets (docs/reproduce.md), where present
     "paper-depth set, engine -3": "../paper-depth",
@@ -50,7 +53,7 @@ GROUPS = {
 }
 
 
-def _runs(out: Path):
+def _runs(out: Path, groups=None):
     """(group, setting, run_dir, finished, scene) for every run directory of the groups; of runs that
     continue one another (``extends``: the same scene and seed, a later t_end) only the
     longest, which holds the shorter one's trajectory."""
@@ -58,6 +61,8 @@ def _runs(out: Path):
 
     longest = {}
     for group, pattern in GROUPS.items():
+        if groups is not None and group not in groups:
+            continue
         for setting in sorted(glob.glob(str(out / pattern))):
             for run_dir in sorted(glob.glob(os.path.join(setting, "runs", "*"))):
                 if not os.path.exists(os.path.join(run_dir, "scene.toml")):
@@ -78,7 +83,7 @@ def _profiles(run_dir, finished, preset):
     return dem.profiles(run_dir, width=preset.width, dz=preset.dz, save=finished)
 
 
-def analyse(out: Path, peclet_tolerance=None):
+def analyse(out: Path, peclet_tolerance=None, groups=None):
     import numpy as np
 
     from compare.presets import get_preset
@@ -88,7 +93,7 @@ def analyse(out: Path, peclet_tolerance=None):
     if peclet_tolerance is not None:   # the steady test's tolerance as a fraction of P_s
         preset = preset.replace(steady={**preset.steady, "peclet_tolerance": peclet_tolerance})
     rows, series = [], []
-    for group, setting, run_dir, finished, scene in _runs(out):
+    for group, setting, run_dir, finished, scene in _runs(out, groups):
         ds = _profiles(run_dir, finished, preset)
         t = ds.t.values
         gap = ds["com_large"].values - ds["com_small"].values
@@ -98,7 +103,9 @@ def analyse(out: Path, peclet_tolerance=None):
             part = ds.sel(t=slice(None, cut))
             a = analyse_profiles(part, preset, size_ratio=ratio, name=setting, fit_unsteady=True).row
             tail = (t >= 0.75 * cut) & (t <= cut)
+            start = scene.start.kind if scene.start.peclet is None else f"eq. 7 at {scene.start.peclet:g}"
             rows.append({"group": group, "setting": setting, "size_ratio": ratio, "seed": scene.seed,
+                         "start": start,
                          "t_end": cut, "run_end": float(t[-1]), "finished": finished,
                          "peclet": a["peclet"], "peclet_ci_low": a["peclet_ci_low"],
                          "peclet_ci_high": a["peclet_ci_high"], "steady": bool(a["steady"]),
@@ -115,17 +122,17 @@ def table(rows, cuts=(1000.0, 1500.0, 2000.0, 2500.0, 3000.0, 4000.0, 6000.0, 80
     for r in rows:
         if r["group"] == "paper preset":   # stopped at t < 1000: in the plots only
             continue
-        by_run.setdefault((r["group"], r["setting"], r["size_ratio"]), []).append(r)
-    head = ["d_l/d_s", "runs", "seed"] + [f"to {c:g}" for c in cuts] + ["steady from (last cut)", "gap, last quarter [d_s]"]
+        by_run.setdefault((r["group"], r["setting"], r["size_ratio"], r["run_dir"]), []).append(r)
+    head = ["d_l/d_s", "runs", "seed", "start"] + [f"to {c:g}" for c in cuts] + ["steady from (last cut)", "gap, last quarter [d_s]"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    for (group, _, ratio), rs in sorted(by_run.items(), key=lambda kv: (kv[0][2], kv[0][0], kv[1][0]["seed"])):
+    for (group, _, ratio, _), rs in sorted(by_run.items(), key=lambda kv: (kv[0][2], kv[0][0], kv[1][0]["seed"], kv[0][3])):
         at = {r["t_end"]: r for r in rs}
         last = max(rs, key=lambda r: r["t_end"])
         cells = [f"{at[c]['peclet']:.3g}" + ("" if at[c]["steady"] else "*") if c in at else "" for c in cuts]
         if not last["finished"] and last["t_end"] >= last["run_end"]:
             cells[-1] = (cells[-1] + " " if cells[-1] else "") + f"(running, at {last['run_end']:g})"
         st = f"{last['steady_time']:.0f}" if last["steady"] else "not steady"
-        lines.append(f"| {ratio:g} | {group} | {last['seed']} | " + " | ".join(cells)
+        lines.append(f"| {ratio:g} | {group} | {last['seed']} | {last['start']} | " + " | ".join(cells)
                      + f" | {st} | {last['gap_tail']:.2f} |")
     return "\n".join(lines)
 
@@ -141,7 +148,7 @@ def _grid(plt, n, cols=5):
     return fig, flat[:n]
 
 
-def plots(rows, series, img_dir: Path):
+def plots(rows, series, img_dir: Path, tag=""):
     import matplotlib
 
     matplotlib.use("Agg")
@@ -151,7 +158,7 @@ def plots(rows, series, img_dir: Path):
 
     ratios = sorted({s["ratio"] for s in series})
     colours = dict(zip(GROUPS, ("k", "tab:blue", "tab:blue", "tab:green", "tab:orange", "tab:purple", "tab:cyan",
-                                "tab:red", "tab:brown", "tab:olive")))
+                                "tab:pink", "tab:olive", "tab:olive", "tab:red", "tab:brown", "tab:gray")))
     fig, axes = _grid(plt, len(ratios))
     for ax, ratio in zip(axes, ratios):
         seen = set()
@@ -160,22 +167,25 @@ def plots(rows, series, img_dir: Path):
             seen.add(s["group"])
             ax.plot(s["t"], s["gap"], color=colours[s["group"]], lw=1.2 if s["group"] == "paper preset" else 0.6,
                     label=lab)
+        settled = [g for s in series if s["ratio"] == ratio for g in s["gap"][s["t"] > 25.0]]
+        if settled:   # the dilute slab's gap before it lands on the base is off the scale
+            ax.set_ylim(min(0.0, min(settled)) - 0.5, max(settled) + 1.0)
         ax.set_title(f"d_l/d_s = {ratio:g}", fontsize=8)
         ax.set_xlabel("t [sqrt(d_s/g)]", fontsize=8)
         ax.set_ylabel("COM large - COM small [d_s]", fontsize=8)
         ax.tick_params(labelsize=7)
         ax.legend(fontsize=5.5)
     fig.tight_layout()
-    fig.savefig(img_dir / "depth_lengths_com.png", dpi=130)
+    fig.savefig(img_dir / f"depth_lengths{tag}_com.png", dpi=130)
     plt.close(fig)
 
     fig, axes = _grid(plt, len(ratios))
     for ax, ratio in zip(axes, ratios):
         by_run = {}
         for r in (r for r in rows if r["size_ratio"] == ratio):
-            by_run.setdefault((r["group"], r["setting"]), []).append(r)
+            by_run.setdefault((r["group"], r["setting"], r["run_dir"]), []).append(r)
         seen = set()
-        for (group, _), rs in by_run.items():
+        for (group, _, _), rs in by_run.items():
             lab = None if group in seen else group
             seen.add(group)
             x = [r["t_end"] for r in rs]
@@ -192,7 +202,7 @@ def plots(rows, series, img_dir: Path):
         ax.tick_params(labelsize=7)
         ax.legend(fontsize=5.5)
     fig.tight_layout()
-    fig.savefig(img_dir / "depth_lengths_peclet.png", dpi=130)
+    fig.savefig(img_dir / f"depth_lengths{tag}_peclet.png", dpi=130)
     plt.close(fig)
 
 
@@ -205,23 +215,34 @@ def main(argv=None):
     ap.add_argument("--peclet-tolerance", type=float, default=None,
                     help="steady test's drift tolerance as this fraction of P_s (compare.steady.peclet_tolerance) "
                          "instead of the presets' 10%% of the centre-of-mass gap; writes depth_lengths_ptol.csv, no plots")
+    ap.add_argument("--groups", nargs="+", default=None, metavar="GROUP",
+                    help=f"analyse only these run groups (of: {'; '.join(GROUPS)})")
+    ap.add_argument("--cuts", nargs="+", type=float, default=[1000.0, 1500.0, 2000.0, 2500.0, 3000.0, 4000.0, 6000.0, 8000.0],
+                    help=f"the table's columns, t_end of each cut (of {', '.join(f'{c:g}' for c in CUTS)})")
+    ap.add_argument("--tag", default="",
+                    help="suffix of the CSV and plot names (depth_lengths_TAG.csv ...); default none")
     args = ap.parse_args(argv)
+    unknown = set(args.groups or ()) - set(GROUPS)
+    if unknown:
+        raise SystemExit(f"--groups: unknown {sorted(unknown)} (allowed: {'; '.join(GROUPS)})")
+    tag = f"_{args.tag}" if args.tag else ""
     out = Path(args.out)
-    rows, series = analyse(out, args.peclet_tolerance)
+    rows, series = analyse(out, args.peclet_tolerance, args.groups)
     if not rows:
         raise SystemExit(f"no runs of {', '.join(GROUPS.values())} under {out}")
     frame = pd.DataFrame(rows)
-    csv = out / "reduced" / ("depth_lengths.csv" if args.peclet_tolerance is None else "depth_lengths_ptol.csv")
+    csv = out / "reduced" / (f"depth_lengths{tag}.csv" if args.peclet_tolerance is None
+                             else f"depth_lengths{tag}_ptol.csv")
     frame.to_csv(csv.with_suffix(".tmp"), index=False)
     os.replace(csv.with_suffix(".tmp"), csv)
-    print(table(rows))
+    print(table(rows, tuple(args.cuts)))
     if args.peclet_tolerance is not None:
         print(f"wrote {csv}")
         return
     img = Path(args.img_dir)
     img.mkdir(parents=True, exist_ok=True)
-    plots(rows, series, img)
-    print(f"wrote {csv}, {img / 'depth_lengths_com.png'}, {img / 'depth_lengths_peclet.png'}")
+    plots(rows, series, img, tag)
+    print(f"wrote {csv}, {img / f'depth_lengths{tag}_com.png'}, {img / f'depth_lengths{tag}_peclet.png'}")
 
 
 if __name__ == "__main__":

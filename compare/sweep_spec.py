@@ -202,7 +202,14 @@ def parse_spec(data: dict, *, preset=None, default_out="sweep") -> SweepSpec:
         try:
             base = base.replace(base=_nest(fixed))
         except ValueError as err:
-            raise ValueError(f"scene: {err}") from None
+            # a fixed field valid only with a swept one (start.kind = "profile" needs the swept
+            # start.peclet): validate it with the first point; every point sets the swept fields
+            first = {resolve_field(k, "sweep"): v[0] for k, v in _flatten(swept).items()
+                     if isinstance(v, list) and v}
+            try:
+                base = base.replace(base=_nest({**first, **fixed}))
+            except ValueError:
+                raise ValueError(f"scene: {err}") from None
 
     analysis = data.get("analysis", {})
     if not isinstance(analysis, dict):

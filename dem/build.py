@@ -15,6 +15,9 @@ Flowing particles start in a slab above the base at solid fraction ``start.solid
   finds no room, the insertion starts again with all large particles first (each still
   uniform over the whole slab), as the LAMMPS reference scene (gen_init.py) does.
 - ``segregated``: the same, all small particles in the lower part of the slab, large above.
+- ``profile``: the same, each species inserted into layers of the slab (about one large
+  diameter thick) in the numbers that make the small particles' volume fraction follow the
+  steady profile of eq. (7) at ``start.peclet``, with zhat the height in the slab.
 """
 
 from __future__ import annotations
@@ -139,6 +142,48 @@ def _insert(order, base, scene, rng, tries=200000):
     return pos, diam, spec
 
 
+def steady_fraction(z, phi0, peclet):
+    """Eq. (7): the steady small-particle volume fraction at scaled height ``z`` in [0, 1].
+
+    The logistic form of ``continuum.steady_profile`` (dem does not import continuum; a test
+    checks that the two agree).
+    """
+    z = np.asarray(z, dtype=float)
+    if peclet == 0.0:
+        return np.full_like(z, phi0)
+    # log(A / B) with A = 1 - e^{-phi0 P}, B = 1 - e^{-(1 - phi0) P}, without overflow
+    log_ratio = np.log(-np.expm1(-phi0 * peclet)) - np.log(-np.expm1(-(1.0 - phi0) * peclet))
+    arg = (phi0 - z) * peclet + log_ratio
+    return 0.5 * (1.0 + np.tanh(0.5 * arg))
+
+
+def _largest_remainder(total, weights):
+    """Integers summing to ``total``, in proportion to ``weights``."""
+    exact = total * weights / weights.sum()
+    counts = np.floor(exact).astype(int)
+    counts[np.argsort(counts - exact, kind="stable")[: total - counts.sum()]] += 1
+    return counts
+
+
+def _profile_order(ns, nl, phi0, peclet, z0, height, n_layers, rng):
+    """Insertion order of the ``profile`` start: (species, z_low, z_high) per particle.
+
+    Layer k of the slab (zhat in [k, k + 1] / n_layers) gets the share of each species'
+    volume that eq. (7)'s layer mean of phi gives it; the layers hold equal volumes since
+    eq. (7) averages to phi0. Entries are shuffled so neither species is inserted first.
+    """
+    edges = np.linspace(0.0, 1.0, n_layers + 1)
+    sub = 64  # midpoint rule per layer: the profile is resolved where P_s <~ 64 n_layers
+    zm = (edges[:-1, None] + (np.arange(sub) + 0.5)[None, :] / (sub * n_layers))
+    phi_layer = steady_fraction(zm, phi0, peclet).mean(axis=1)
+    n_small = _largest_remainder(ns, phi_layer)
+    n_large = _largest_remainder(nl, 1.0 - phi_layer)
+    lows, highs = z0 + height * edges[:-1], z0 + height * edges[1:]
+    order = [(sp, lows[k], highs[k]) for sp, counts in ((0, n_small), (1, n_large))
+             for k in range(n_layers) for _ in range(counts[k])]
+    return [order[i] for i in rng.permutation(len(order))]
+
+
 def build(scene) -> ParticleSet:
     """The initial particles of ``scene`` (deterministic in ``scene.seed``)."""
     rng = np.random.default_rng(scene.seed)
@@ -162,6 +207,9 @@ def build(scene) -> ParticleSet:
     if kind == "segregated":
         h_s = v_small / (L * W * phi)
         order = [(0, z0, z0 + h_s)] * ns + [(1, z0 + h_s, z0 + height)] * nl
+    elif kind == "profile":
+        order = _profile_order(ns, nl, v_small / (v_small + v_large), scene.start.peclet,
+                               z0, height, max(1, int(height // dl)), rng)
     else:
         order = []
         ns_left, nl_left = ns, nl

@@ -29,7 +29,7 @@ __all__ = ["Scene", "Particles", "Box", "Base", "Contact", "Time", "Start", "Num
            "CONTACT_MODELS", "START_KINDS", "BASE_KINDS"]
 
 CONTACT_MODELS = ("normal", "tangential-dissipation", "friction")
-START_KINDS = ("random", "mixed", "segregated")
+START_KINDS = ("random", "mixed", "segregated", "profile")
 BASE_KINDS = ("random", "none")
 
 
@@ -251,21 +251,37 @@ class Start:
 
     Attributes
     ----------
-    kind : {"random", "mixed", "segregated"}
+    kind : {"random", "mixed", "segregated", "profile"}
         ``random``: independent uniform positions without an overlap check (the paper), whose
         overlaps are then relaxed away before the first step (see docs/dem.md); ``mixed``:
         overlap-free random sequential insertion, species well mixed; ``segregated``:
-        overlap-free, all small particles below all large ones.
+        overlap-free, all small particles below all large ones; ``profile``: overlap-free,
+        the small particles' volume fraction following the steady profile of eq. (7) at
+        ``peclet`` over the slab's height (a start near a guessed steady state: the run has
+        less segregating to do; docs/trade.md measures what it changes).
     solid_fraction : float
         Solid fraction of the slab, in (0, 0.45] (0.30 as the LAMMPS reference scene).
+    peclet : float or None
+        P_s of eq. (7) for ``kind = "profile"``, in [0, 1000] (0: well mixed, large: as
+        ``segregated``); must be left out (None) for the other kinds. Not written to TOML
+        when None, so scenes without it keep their TOML and run keys.
     """
 
     kind: str = "mixed"
     solid_fraction: float = 0.3
+    peclet: float | None = None
 
     def __post_init__(self):
         _choice("start", "kind", self.kind, START_KINDS)
         _set(self, "solid_fraction", _num("start", "solid_fraction", self.solid_fraction, 0.0, 0.45, lo_open=True))
+        if self.kind == "profile":
+            if self.peclet is None:
+                raise ValueError("start.peclet: required for start.kind = 'profile' "
+                                 "(P_s of eq. 7, in [0, 1000])")
+            _set(self, "peclet", _num("start", "peclet", self.peclet, 0.0, 1000.0))
+        elif self.peclet is not None:
+            raise ValueError(f"start.peclet = {self.peclet!r}: only for start.kind = 'profile' "
+                             f"(got kind {self.kind!r}); leave it out")
 
 
 @dataclass(frozen=True)
@@ -397,7 +413,9 @@ class Scene:
     def to_dict(self) -> dict:
         out = {"seed": self.seed}
         for name in _PARTS:
-            out[name] = dataclasses.asdict(getattr(self, name))
+            # None marks an optional field left out (TOML has no null)
+            out[name] = {k: v for k, v in dataclasses.asdict(getattr(self, name)).items()
+                         if v is not None}
         return out
 
     @classmethod

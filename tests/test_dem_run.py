@@ -135,15 +135,39 @@ def test_resume_refuses_a_different_scene(tmp_path):
         dem.simulate(scene.replace(contact={"mu": 0.3}), tmp_path, progress=False)
 
 
-@pytest.mark.parametrize("kind", ["random", "segregated"])
+def test_profile_start_follows_eq7_layer_by_layer():
+    from continuum import steady_profile, steady_profile_mean
+    from dem.build import _profile_order, steady_fraction
+
+    z = np.linspace(0, 1, 101)
+    for peclet in (0.0, 0.5, 7.0, 300.0):
+        assert np.allclose(steady_fraction(z, 0.3, peclet), steady_profile(z, 0.3, peclet), atol=1e-12)
+    ns, nl, n_layers = 600, 75, 12     # ratio 2, phi0 by volume 0.5
+    order = _profile_order(ns, nl, 0.5, 7.0, 1.0, 24.0, n_layers, np.random.default_rng(0))
+    assert len(order) == ns + nl
+    for k in range(n_layers):
+        lo = 1.0 + 2.0 * k
+        small = sum(1 for sp, a, _ in order if sp == 0 and abs(a - lo) < 1e-9)
+        large = sum(1 for sp, a, _ in order if sp == 1 and abs(a - lo) < 1e-9)
+        want = steady_profile_mean(0.5, 7.0, k / n_layers, (k + 1) / n_layers)
+        assert abs(small - ns * want / 0.5 / n_layers) <= 1
+        assert abs(large - nl * (1 - want) / 0.5 / n_layers) <= 1
+    # shuffled: neither species goes in first
+    assert {sp for sp, _, _ in order[:50]} == {0, 1}
+
+
+@pytest.mark.parametrize("kind", ["random", "segregated", "profile"])
 def test_other_starts(kind):
-    scene = dem.Scene.tiny(n_small=100).replace(start={"kind": kind})
+    start = {"kind": kind, "peclet": 8.0} if kind == "profile" else {"kind": kind}
+    scene = dem.Scene.tiny(n_small=100).replace(start=start)
     parts = dem.build(scene)
     n = parts.n_flow
     z = parts.positions[:n, 2]
     small = parts.species[:n] == 0
     if kind == "segregated":
         assert z[small].max() <= z[~small].min()
+    if kind == "profile":   # small particles sit low, but not all below all large ones
+        assert np.median(z[small]) < np.median(z[~small]) and z[small].max() > z[~small].min()
     sim = dem.Simulation(scene)
     sim.step(200)
     assert np.all(np.isfinite(sim.positions))

@@ -34,6 +34,15 @@ def test_toml_round_trip(tmp_path):
     assert dem.Scene.from_toml(p) == s
 
 
+def test_profile_start_round_trips_and_other_scenes_keep_their_toml(tmp_path):
+    s = dem.Scene.tiny().replace(start={"kind": "profile", "peclet": 6.5})
+    p = tmp_path / "s.toml"
+    s.to_toml(p)
+    assert dem.Scene.from_toml(p) == s and "peclet = 6.5" in p.read_text()
+    # left out when None: scenes without it keep the TOML (and run keys) they had
+    assert "peclet" not in dem.Scene.tiny().to_toml_string()
+
+
 @pytest.mark.parametrize("text, field", [
     ("[contact]\nmu = -0.1\n", "contact.mu"),
     ("[contact]\nmodel = 'hertz'\n", "contact.model"),
@@ -45,6 +54,9 @@ def test_toml_round_trip(tmp_path):
     ("[box]\nwidth = 3.0\n", "box.width"),
     ("[start]\nkind = 'tidy'\n", "start.kind"),
     ("[box]\ninclination = 'steep'\n", "box.inclination"),
+    ("[start]\nkind = 'profile'\n", "start.peclet"),
+    ("[start]\nkind = 'profile'\npeclet = -1.0\n", "start.peclet"),
+    ("[start]\nkind = 'mixed'\npeclet = 5.0\n", "start.peclet"),
 ])
 def test_bad_scenes_are_refused_naming_the_field(text, field):
     with pytest.raises(ValueError, match=field.replace(".", r"\.")):

@@ -56,6 +56,15 @@ def test_zip_bare_names_quoted_keys_and_mode_inside_sweep():
     assert [s.start.kind for s in scenes] == ["mixed", "segregated", "mixed"] and scenes[2].seed == 3
 
 
+def test_a_fixed_field_valid_only_with_a_swept_one():
+    # start.kind = "profile" needs start.peclet, which is swept
+    spec = load_spec('[sweep]\nmode = "zip"\nsize_ratio = [1.5, 2.0]\npeclet = [4.1, 4.4]\n'
+                     '[scene]\nstart.kind = "profile"\n')
+    assert [(s.start.kind, s.start.peclet) for s in spec.scenes().values()] == [("profile", 4.1), ("profile", 4.4)]
+    with pytest.raises(ValueError, match=r"scene: start\.peclet: required"):
+        load_spec('[sweep]\nsize_ratio = [1.5]\n[scene]\nstart.kind = "profile"\n')
+
+
 def test_base_preset_selectable():
     spec = load_spec(GRID, preset="paper")
     assert spec.preset.name == "paper" and list(spec.scenes().values())[0].particles.n_small == 5000
