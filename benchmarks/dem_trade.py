@@ -169,6 +169,8 @@ CANDIDATES = {
 DEEP_DT10 = {"particles.n_small": 600, "time.dt_over_tc": 0.1, "numerics.skin": 0.3}
 #: The same in a 40 d_s box (2400 small: the same depth).
 DEEP_BOX40 = {**DEEP_DT10, "particles.n_small": 2400, "box.length": 40.0}
+#: In a 20 d_s box (1200 small).
+DEEP_BOX20 = {**DEEP_DT10, "particles.n_small": 1200, "box.length": 20.0}
 #: And in the paper's own 83.3 d_s box (5000 small, as the paper).
 DEEP_BOX83 = {**DEEP_DT10, "particles.n_small": 5000, "box.length": 83.3}
 
@@ -238,6 +240,12 @@ def _base_reduced():
                 ratios=(2.0, 1.5)),
         # and in the paper's 83.3 d_s box: the reference box itself, at quick's contact law and dt
         Setting("candidate", "depth22-dt10-box83", {**DEEP_BOX83, "time.t_end": 3500.0}, ratios=(2.0, 1.5)),
+        # the box-length series at the paper's depth filled in (5, 10, 40, 83.3 measured before):
+        # 20 d_s, two seeds; and a second realisation of the paper's box
+        *(Setting("candidate", f"depth22-dt10-box20-seed{k}", {**DEEP_BOX20, "time.t_end": 3000.0,
+                  **({"seed": k} if k else {})}, ratios=(2.0, 1.5)) for k in range(2)),
+        Setting("candidate", "depth22-dt10-box83-seed1", {**DEEP_BOX83, "time.t_end": 3000.0, "seed": 1},
+                ratios=(2.0, 1.5)),
         # three quarters of the paper's depth (450 small, ~16 d_s): between quick's half depth
         # (+13-32%) and the paper's, for a cheaper preset at depth
         *(Setting("candidate", f"depth16-dt10-seed{k}", {**DEEP_DT10, "particles.n_small": 450,

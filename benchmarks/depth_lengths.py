@@ -42,7 +42,8 @@ GROUPS = {
     "deep, other ratios, dt t_c/10": "reduced/candidate-depth22-dt10-other-ratios",
     "deep 5 x 5 box, dt t_c/10": "reduced/candidate-depth22-dt10-box5-seed*",
     "deep 40 x 5 box, dt t_c/10": "reduced/candidate-depth22-dt10-box40*",
-    "deep 83.3 x 5 box, dt t_c/10": "reduced/candidate-depth22-dt10-box83",
+    "deep 20 x 5 box, dt t_c/10": "reduced/candidate-depth22-dt10-box20-seed*",
+    "deep 83.3 x 5 box, dt t_c/10": "reduced/candidate-depth22-dt10-box83*",
     "deep, profile start (eq. 7 at 0.6x eq. 13)": "reduced/candidate-depth22-dt10-profile-low",
     "deep, profile start (eq. 7 at 1.4x eq. 13)": "reduced/candidate-depth22-dt10-profile-high",
     "deep 1.1, profile start (0.6x, 1.4x eq. 13)": "reduced/candidate-depth22-dt10-profile-1.1",
@@ -157,8 +158,8 @@ def plots(rows, series, img_dir: Path, tag=""):
     from compare.fit import saturation_curve
 
     ratios = sorted({s["ratio"] for s in series})
-    colours = dict(zip(GROUPS, ("k", "tab:blue", "tab:blue", "tab:green", "tab:orange", "tab:purple", "tab:cyan",
-                                "tab:pink", "tab:olive", "tab:olive", "tab:red", "tab:brown", "tab:gray")))
+    colours = dict(zip(GROUPS, ("k", "tab:blue", "tab:blue", "tab:green", "tab:orange", "tab:purple", "gold",
+                                "tab:cyan", "tab:pink", "tab:olive", "tab:olive", "tab:red", "tab:brown", "tab:gray")))
     fig, axes = _grid(plt, len(ratios))
     for ax, ratio in zip(axes, ratios):
         seen = set()
