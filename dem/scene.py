@@ -281,7 +281,8 @@ class Start:
             _set(self, "peclet", _num("start", "peclet", self.peclet, 0.0, 1000.0))
         elif self.peclet is not None:
             raise ValueError(f"start.peclet = {self.peclet!r}: only for start.kind = 'profile' "
-                             f"(got kind {self.kind!r}); leave it out")
+                             f"(got kind {self.kind!r}); leave it out (Scene.replace: "
+                             "start={'kind': ..., 'peclet': None})")
 
 
 @dataclass(frozen=True)
