@@ -32,7 +32,7 @@ os.environ.setdefault("NUMBA_CACHE_DIR", os.path.join(os.path.dirname(os.path.ab
 
 ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
 PAPER_FIT = (7.35, 5.21)   # the paper's P_max and k of eq. (13), for reference
-CUTS = (250.0, 500.0, 750.0, 1000.0, 1250.0, 1500.0, 2000.0, 2500.0, 3000.0, 4000.0, 6000.0, 8000.0)
+CUTS = (250.0, 500.0, 750.0, 1000.0, 1250.0, 1500.0, 2000.0, 2500.0, 3000.0, 3500.0, 4000.0, 6000.0, 8000.0)
 
 #: run groups: label -> glob of settings under OUT/reduced (or OUT/paper for the paper preset)
 GROUPS = {
