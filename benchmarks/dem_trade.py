@@ -257,9 +257,14 @@ def _base_reduced():
                   "start.kind": "profile"}, ratios=(2.0, 1.5),
                   per_ratio={"start.peclet": tuple(round(f * _paper_eq13(r), 2) for r in (2.0, 1.5))})
           for side, f in (("low", 0.6), ("high", 1.4))),
-        Setting("candidate", "depth22-dt10-profile-1.1", {**DEEP_DT10, "time.t_end": 3000.0,
-                "start.kind": "profile"}, ratios=(1.1, 1.1),
-                per_ratio={"start.peclet": tuple(round(f * _paper_eq13(1.1), 2) for f in (0.6, 1.4))}),
+        *(Setting("candidate", f"depth22-dt10-profile-{side}-seed1", {**DEEP_DT10, "time.t_end": 2000.0,
+                  "start.kind": "profile", "seed": 1}, ratios=(2.0, 1.5),
+                  per_ratio={"start.peclet": tuple(round(f * _paper_eq13(r), 2) for r in (2.0, 1.5))})
+          for side, f in (("low", 0.6), ("high", 1.4))),
+        *(Setting("candidate", f"depth22-dt10-profile-1.1{sfx}", {**DEEP_DT10, "time.t_end": t_end,
+                  "start.kind": "profile"}, ratios=(1.1, 1.1), extends=ext,
+                  per_ratio={"start.peclet": tuple(round(f * _paper_eq13(1.1), 2) for f in (0.6, 1.4))})
+          for sfx, t_end, ext in (("", 3000.0, None), ("-long", 6000.0, "candidate-depth22-dt10-profile-1.1"))),
         Setting("width", "0.25", analysis={"width": 0.25}, dem=False),
         Setting("width", "1.0", analysis={"width": 1.0}, dem=False),
         Setting("window", "50", analysis={"window_length": 50.0}, dem=False),

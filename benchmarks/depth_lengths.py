@@ -44,9 +44,9 @@ GROUPS = {
     "deep 40 x 5 box, dt t_c/10": "reduced/candidate-depth22-dt10-box40*",
     "deep 20 x 5 box, dt t_c/10": "reduced/candidate-depth22-dt10-box20-seed*",
     "deep 83.3 x 5 box, dt t_c/10": "reduced/candidate-depth22-dt10-box83*",
-    "deep, profile start (eq. 7 at 0.6x eq. 13)": "reduced/candidate-depth22-dt10-profile-low",
-    "deep, profile start (eq. 7 at 1.4x eq. 13)": "reduced/candidate-depth22-dt10-profile-high",
-    "deep 1.1, profile start (0.6x, 1.4x eq. 13)": "reduced/candidate-depth22-dt10-profile-1.1",
+    "deep, profile start (eq. 7 at 0.6x eq. 13)": "reduced/candidate-depth22-dt10-profile-low*",
+    "deep, profile start (eq. 7 at 1.4x eq. 13)": "reduced/candidate-depth22-dt10-profile-high*",
+    "deep 1.1, profile start (0.6x, 1.4x eq. 13)": "reduced/candidate-depth22-dt10-profile-1.1*",
     "paper preset": "paper/base",
     # the two complete `segcal reproduce --preset paper-depth` sets (docs/reproduce.md), where present
     "paper-depth set, engine -3": "../paper-depth",
