@@ -32,6 +32,8 @@ os.environ.setdefault("NUMBA_CACHE_DIR", os.path.join(os.path.dirname(os.path.ab
 
 ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
 PAPER_FIT = (7.35, 5.21)   # the paper's P_max and k of eq. (13), for reference
+#: the table's columns by default (a subset of CUTS)
+TABLE_CUTS = (1000.0, 1500.0, 2000.0, 2500.0, 3000.0, 4000.0, 6000.0, 8000.0)
 CUTS = (250.0, 500.0, 750.0, 1000.0, 1250.0, 1500.0, 2000.0, 2500.0, 3000.0, 3500.0, 4000.0, 6000.0, 8000.0)
 
 #: run groups: label -> glob of settings under OUT/reduced (or OUT/paper for the paper preset)
@@ -100,11 +102,11 @@ def analyse(out: Path, peclet_tolerance=None, groups=None):
         gap = ds["com_large"].values - ds["com_small"].values
         ratio = float(scene.particles.size_ratio)
         series.append({"group": group, "setting": setting, "ratio": ratio, "t": t, "gap": gap})
+        start = scene.start.kind if scene.start.peclet is None else f"eq. 7 at {scene.start.peclet:g}"
         for cut in [c for c in CUTS if c <= t[-1] + 1e-9] or [float(t[-1])]:
             part = ds.sel(t=slice(None, cut))
             a = analyse_profiles(part, preset, size_ratio=ratio, name=setting, fit_unsteady=True).row
             tail = (t >= 0.75 * cut) & (t <= cut)
-            start = scene.start.kind if scene.start.peclet is None else f"eq. 7 at {scene.start.peclet:g}"
             rows.append({"group": group, "setting": setting, "size_ratio": ratio, "seed": scene.seed,
                          "start": start,
                          "t_end": cut, "run_end": float(t[-1]), "finished": finished,
@@ -116,7 +118,7 @@ def analyse(out: Path, peclet_tolerance=None, groups=None):
     return rows, series
 
 
-def table(rows, cuts=(1000.0, 1500.0, 2000.0, 2500.0, 3000.0, 4000.0, 6000.0, 8000.0)) -> str:
+def table(rows, cuts=TABLE_CUTS) -> str:
     """One line per run of the reduced chute: P_s cut at each t_end (``*``: not steady there),
     the steady time and the mean gap over the last quarter at the last cut (markdown)."""
     by_run = {}
@@ -218,7 +220,7 @@ def main(argv=None):
                          "instead of the presets' 10%% of the centre-of-mass gap; writes depth_lengths_ptol.csv, no plots")
     ap.add_argument("--groups", nargs="+", default=None, metavar="GROUP",
                     help=f"analyse only these run groups (of: {'; '.join(GROUPS)})")
-    ap.add_argument("--cuts", nargs="+", type=float, default=[1000.0, 1500.0, 2000.0, 2500.0, 3000.0, 4000.0, 6000.0, 8000.0],
+    ap.add_argument("--cuts", nargs="+", type=float, default=list(TABLE_CUTS),
                     help=f"the table's columns, t_end of each cut (of {', '.join(f'{c:g}' for c in CUTS)})")
     ap.add_argument("--tag", default="",
                     help="suffix of the CSV and plot names (depth_lengths_TAG.csv ...); default none")

@@ -20,6 +20,7 @@ failed and the numbers.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -255,8 +256,6 @@ def steady_keywords(profiles, steady, *, kappa=0.01):
     (eqs. 11-12, ``kappa``) of the profiles averaged over it; phi0 from the profiles' attrs
     (``n_small``, ``n_large``, ``size_ratio``; else 1/2). Without a finite depth and gap (a
     flow without a surface) the default tolerance stays. An explicit ``tolerance`` wins."""
-    import math
-
     from compare.bounds import flow_bounds
     from dem.profiles import time_average
 
