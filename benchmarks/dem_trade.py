@@ -173,6 +173,9 @@ DEEP_BOX40 = {**DEEP_DT10, "particles.n_small": 2400, "box.length": 40.0}
 DEEP_BOX20 = {**DEEP_DT10, "particles.n_small": 1200, "box.length": 20.0}
 #: And in the paper's own 83.3 d_s box (5000 small, as the paper).
 DEEP_BOX83 = {**DEEP_DT10, "particles.n_small": 5000, "box.length": 83.3}
+#: The 10 d_s box at the paper's depth with dt = t_c/5: half the steps of DEEP_DT10 (the caption
+#: law holds to dt/t_c ~0.42 in a chute, docs/extremes.md; its P_s cost is the question).
+DEEP_DT5 = {**DEEP_DT10, "time.dt_over_tc": 0.2}
 
 
 def _paper_eq13(ratio):
@@ -265,6 +268,11 @@ def _base_reduced():
                   "start.kind": "profile"}, ratios=(1.1, 1.1), extends=ext,
                   per_ratio={"start.peclet": tuple(round(f * _paper_eq13(1.1), 2) for f in (0.6, 1.4))})
           for sfx, t_end, ext in (("", 3000.0, None), ("-long", 6000.0, "candidate-depth22-dt10-profile-1.1"))),
+        # dt = t_c/5 at the paper's depth: the runs as the dt = t_c/10 ones above (three seeds at
+        # 2.0 and 1.5 to 3000, ratio 1.1 to 8000), for a paper-depth preset at half the steps
+        *(Setting("candidate", f"depth22-dt5-seed{k}", {**DEEP_DT5, "time.t_end": 3000.0,
+                  **({"seed": k} if k else {})}, ratios=(2.0, 1.5)) for k in range(3)),
+        Setting("candidate", "depth22-dt5-1.1-seed0", {**DEEP_DT5, "time.t_end": 8000.0}, ratios=(1.1,)),
         Setting("width", "0.25", analysis={"width": 0.25}, dem=False),
         Setting("width", "1.0", analysis={"width": 1.0}, dem=False),
         Setting("window", "50", analysis={"window_length": 50.0}, dem=False),

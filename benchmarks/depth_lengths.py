@@ -49,6 +49,8 @@ GROUPS = {
     "deep, profile start (eq. 7 at 0.6x eq. 13)": "reduced/candidate-depth22-dt10-profile-low*",
     "deep, profile start (eq. 7 at 1.4x eq. 13)": "reduced/candidate-depth22-dt10-profile-high*",
     "deep 1.1, profile start (0.6x, 1.4x eq. 13)": "reduced/candidate-depth22-dt10-profile-1.1*",
+    "deep, dt t_c/5": "reduced/candidate-depth22-dt5-seed*",
+    "deep 1.1, dt t_c/5": "reduced/candidate-depth22-dt5-1.1-*",
     "paper preset": "paper/base",
     # the two complete `segcal reproduce --preset paper-depth` sets (docs/reproduce.md), where present
     "paper-depth set, engine -3": "../paper-depth",
@@ -161,7 +163,8 @@ def plots(rows, series, img_dir: Path, tag=""):
 
     ratios = sorted({s["ratio"] for s in series})
     colours = dict(zip(GROUPS, ("k", "tab:blue", "tab:blue", "tab:green", "tab:orange", "tab:purple", "gold",
-                                "tab:cyan", "tab:pink", "tab:olive", "tab:olive", "tab:red", "tab:brown", "tab:gray")))
+                                "tab:cyan", "tab:pink", "tab:olive", "tab:olive", "navy", "navy", "tab:red", "tab:brown",
+                                "tab:gray")))
     fig, axes = _grid(plt, len(ratios))
     for ax, ratio in zip(axes, ratios):
         seen = set()

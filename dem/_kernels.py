@@ -126,9 +126,16 @@ def _cell_sort(pos, n_total, nx, ny, nz, cx, cy, cs, zmin):
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _scan(i, xi, yi, zi, ri, q0, q1, shx, shy, minx, miny, cpos, order, n_flow, L, W, hL, hW, skin,
-          out, write, base, cap, n):
+          out, spill, base, cap, n):
     """The candidates q0 .. q1 - 1 (cell order) of row i: the j > i (flowing) or fixed j within
-    r_i + r_j + skin. Image shifts shx, shy (or the minimum image where minx, miny). Returns n."""
+    r_i + r_j + skin. Image shifts shx, shy (or the minimum image where minx, miny). Returns n.
+
+    ``spill`` (a row buffer of ``cap`` entries from out[base]): every candidate is written and
+    only a neighbour advances n, so the loop has no branch on the test (a coin toss: measured
+    25-35% of the list build); past the end the writes land in the last entry, and a row that
+    long is refilled exactly (n >= cap says so). Else (straight into the table) only the
+    neighbours are written: the next row's entries follow at once."""
+    last = base + cap - 1
     for q in range(q0, q1):
         j = order[q]
         dx = xi - (cpos[q, 0] + shx)
@@ -139,18 +146,21 @@ def _scan(i, xi, yi, zi, ri, q0, q1, shx, shy, minx, miny, cpos, order, n_flow, 
             dy = _min_image_select(dy, W, hW)
         dz = zi - cpos[q, 2]
         rc = ri + cpos[q, 3] + skin
-        # one rarely-taken branch: "j > i" alone is a coin toss in cell order (measured 3x slower)
-        if (dx * dx + dy * dy + dz * dz < rc * rc) and (j > i or j >= n_flow):
-            if write and n < cap:
-                out[base + n] = j
+        near = (dx * dx + dy * dy + dz * dz < rc * rc) & ((j > i) | (j >= n_flow))
+        if spill:
+            out[min(base + n, last)] = j
+            n += near
+        elif near:
+            out[base + n] = j
             n += 1
     return n
 
 
 @njit(cache=True, error_model="numpy")
 def _neigh_row(i, wx, radius, cell_i, cpos, order, cstart, n_flow, L, W, skin, rmax, nx, ny, nz, cx, cy, cz,
-               out, write, base, cap):
-    """Count (write=False) or write (write=True, from out[base]) the row of particle i.
+               out, spill, base, cap):
+    """Write the row of particle i from out[base] (``spill``: into a row buffer, see _scan) and
+    return its length.
 
     Cells are about half the reach of the smallest particle (r_min + r_max + skin), and each
     particle scans only the cells its own reach r_i + r_max + skin can touch: with cells of the largest pair's reach a small
@@ -191,17 +201,17 @@ def _neigh_row(i, wx, radius, cell_i, cpos, order, cstart, n_flow, L, W, skin, r
             row = (jz * ny + jy) * nx
             if x0 < 0:           # cells x0 + nx .. nx - 1 are images at x - L, then 0 .. x1
                 n = _scan(i, xi, yi, zi, ri, cstart[row + x0 + nx], cstart[row + nx], -L, shy, False, ally,
-                          cpos, order, n_flow, L, W, hL, hW, skin, out, write, base, cap, n)
+                          cpos, order, n_flow, L, W, hL, hW, skin, out, spill, base, cap, n)
                 n = _scan(i, xi, yi, zi, ri, cstart[row], cstart[row + x1 + 1], 0.0, shy, False, ally,
-                          cpos, order, n_flow, L, W, hL, hW, skin, out, write, base, cap, n)
+                          cpos, order, n_flow, L, W, hL, hW, skin, out, spill, base, cap, n)
             elif x1 >= nx:       # x0 .. nx - 1, then 0 .. x1 - nx as images at x + L
                 n = _scan(i, xi, yi, zi, ri, cstart[row + x0], cstart[row + nx], 0.0, shy, False, ally,
-                          cpos, order, n_flow, L, W, hL, hW, skin, out, write, base, cap, n)
+                          cpos, order, n_flow, L, W, hL, hW, skin, out, spill, base, cap, n)
                 n = _scan(i, xi, yi, zi, ri, cstart[row], cstart[row + x1 - nx + 1], L, shy, False, ally,
-                          cpos, order, n_flow, L, W, hL, hW, skin, out, write, base, cap, n)
+                          cpos, order, n_flow, L, W, hL, hW, skin, out, spill, base, cap, n)
             else:
                 n = _scan(i, xi, yi, zi, ri, cstart[row + x0], cstart[row + x1 + 1], 0.0, shy, allx, ally,
-                          cpos, order, n_flow, L, W, hL, hW, skin, out, write, base, cap, n)
+                          cpos, order, n_flow, L, W, hL, hW, skin, out, spill, base, cap, n)
     return n
 
 
@@ -210,7 +220,7 @@ def _fill_rows(wx, radius, cell_of, cpos, order, cstart, n_flow, L, W, skin, rma
                nl_start, nl_j):
     for i in prange(n_flow):
         _neigh_row(i, wx, radius, cell_of[i], cpos, order, cstart, n_flow, L, W, skin, rmax, nx, ny, nz,
-                   cx, cy, cz, nl_j, True, nl_start[i], 1 << 62)
+                   cx, cy, cz, nl_j, False, nl_start[i], 1 << 62)
 
 
 ROW_BUF = 48

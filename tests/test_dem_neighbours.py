@@ -121,3 +121,28 @@ def _gap(p, q, L, W):
     x[0] -= L * np.round(x[0] / L)
     x[1] -= W * np.round(x[1] / W)
     return np.sqrt(x @ x)
+
+
+def test_a_row_longer_than_the_row_buffer_is_listed_exactly():
+    """A big sphere among many small ones: its row outgrows the list build's row buffer
+    (_kernels.ROW_BUF), which is then refilled straight into the table."""
+    from dem import _kernels
+
+    L = W = 16.0
+    g = np.arange(1.1, 15.5, 1.1)
+    lattice = np.stack(np.meshgrid(g, g, np.arange(0.6, 9.0, 1.1), indexing="ij"), -1).reshape(-1, 3)
+    big = np.array([8.0, 8.0, 4.0])
+    dist = np.linalg.norm(lattice - big, axis=1)
+    lattice = lattice[dist > 3.5 + 0.5 - 0.2]   # at most 0.2 d_s into the big sphere
+    pos = np.vstack([big, lattice])
+    d = np.concatenate([[7.0], np.ones(len(lattice))])
+    n = len(d)
+    c = dem.Contact(model="friction", r_c=0.6, t_c=0.05)
+    skin = 0.3
+    _, e = dem.simulate_particles(pos, np.zeros((n, 3)), d, contact=c, t_end=0.0, box=(L, W), skin=skin,
+                                  max_overlap=0.5, return_engine=True)
+    i, j = e.neighbour_pairs()
+    assert np.sum(i == 0) > _kernels.ROW_BUF
+    found = set(zip(i.tolist(), j.tolist()))
+    assert len(found) == len(i)
+    assert found == _all_pairs(e.pos, e.radius, e.n_flow, L, W, skin)
