@@ -55,6 +55,7 @@ GROUPS = {
     # the two complete `segcal reproduce --preset paper-depth` sets (docs/reproduce.md), where present
     "paper-depth set, engine -3": "../paper-depth",
     "paper-depth set, engine -4": "../paper-depth-e4",
+    "paper-depth set at dt t_c/5": "../paper-depth-dt5",
 }
 
 
@@ -164,7 +165,7 @@ def plots(rows, series, img_dir: Path, tag=""):
     ratios = sorted({s["ratio"] for s in series})
     colours = dict(zip(GROUPS, ("k", "tab:blue", "tab:blue", "tab:green", "tab:orange", "tab:purple", "gold",
                                 "tab:cyan", "tab:pink", "tab:olive", "tab:olive", "navy", "navy", "tab:red", "tab:brown",
-                                "tab:gray")))
+                                "tab:gray", "tab:gray")))
     fig, axes = _grid(plt, len(ratios))
     for ax, ratio in zip(axes, ratios):
         seen = set()
