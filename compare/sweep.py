@@ -178,6 +178,11 @@ def _named(scenes):
     return named
 
 
+def _particle_steps(scene):
+    """A run's cost: flowing particles x time steps (the order runs are started in)."""
+    return scene.n_flowing * scene.time.t_end / scene.dt
+
+
 def _start_local_cluster(workers, threads):
     import logging
 
@@ -218,7 +223,8 @@ def run_sweep(scenes, out_dir, *, task=simulate_task, scheduler=None, workers=No
     Returns
     -------
     list of RunResult
-        One per scene, in input order.
+        One per scene, in input order (the runs start dearest first: flowing particles x
+        steps).
     """
     named = _named(scenes)
     cores = os.cpu_count() or 1
@@ -241,6 +247,9 @@ def run_sweep(scenes, out_dir, *, task=simulate_task, scheduler=None, workers=No
         else:
             todo.append((name, run_dir, scene))
     if todo:
+        # the dearest first (and Dask runs them in that order): the longest run does not start
+        # last while the other workers idle
+        todo.sort(key=lambda item: -_particle_steps(item[2]))
         n_workers = int(workers) if workers is not None else max(1, min(cores, len(todo)))
         threads = int(threads_per_run) if threads_per_run is not None else max(1, cores // n_workers)
         results.update(_submit_all(todo, task, scheduler, n_workers, threads, progress, len(named)))
@@ -261,9 +270,9 @@ def _submit_all(todo, task, scheduler, n_workers, threads, progress, total):
         bar = tqdm(total=total, initial=total - len(todo), unit="run", desc="sweep", file=sys.stderr)
     results = {}
     try:
-        futures = {client.submit(_execute, task, name, scene, run_dir, threads, pure=False,
+        futures = {client.submit(_execute, task, name, scene, run_dir, threads, pure=False, priority=-rank,
                                  key=f"segcal-run-{name}-{time.time_ns()}"): (name, run_dir)
-                   for name, run_dir, scene in todo}
+                   for rank, (name, run_dir, scene) in enumerate(todo)}
         for future in as_completed(futures):
             name, run_dir = futures[future]
             try:

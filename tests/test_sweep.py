@@ -111,3 +111,25 @@ def test_a_run_of_an_older_engine_is_not_reused(tmp_path, scenes, monkeypatch):
     (result,) = run_sweep({"a": scene}, tmp_path, progress=False)
     assert not result.reused and len(submitted) == 1
     assert submitted[0][1] == str(tmp_path / f"a-{scene_key(scene)}")
+
+
+_started = []
+
+
+def _recording_task(scene, run_dir, threads):
+    _started.append(scene.time.t_end)
+    return scene.time.t_end
+
+
+def test_the_dearest_run_starts_first(tmp_path):
+    from distributed import LocalCluster
+
+    t_ends = (0.01, 0.04, 0.02, 0.03)
+    scenes = {f"r{k}": dem.Scene.tiny(1.5, n_small=40, t_end=t) for k, t in enumerate(t_ends)}
+    _started.clear()
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                      dashboard_address=None) as cluster:
+        results = run_sweep(scenes, tmp_path, task=_recording_task, scheduler=cluster.scheduler_address,
+                            progress=False)
+    assert [r.value for r in results] == list(t_ends)      # results in input order
+    assert _started == sorted(t_ends, reverse=True)         # run longest first
