@@ -273,6 +273,9 @@ def _base_reduced():
         *(Setting("candidate", f"depth22-dt5-seed{k}", {**DEEP_DT5, "time.t_end": 3000.0,
                   **({"seed": k} if k else {})}, ratios=(2.0, 1.5)) for k in range(3)),
         Setting("candidate", "depth22-dt5-1.1-seed0", {**DEEP_DT5, "time.t_end": 8000.0}, ratios=(1.1,)),
+        # ratio 1.1 in the paper's own box at its depth (8757 flowing; run with --threads 2):
+        # the reference the small ratios lack
+        Setting("candidate", "depth22-dt10-box83-1.1", {**DEEP_BOX83, "time.t_end": 8000.0}, ratios=(1.1,)),
         Setting("width", "0.25", analysis={"width": 0.25}, dem=False),
         Setting("width", "1.0", analysis={"width": 1.0}, dem=False),
         Setting("window", "50", analysis={"window_length": 50.0}, dem=False),
