@@ -131,9 +131,9 @@ def _scan(i, xi, yi, zi, ri, q0, q1, shx, shy, minx, miny, cpos, order, n_flow, 
     r_i + r_j + skin. Image shifts shx, shy (or the minimum image where minx, miny). Returns n.
 
     ``spill`` (a row buffer of ``cap`` entries from out[base]): every candidate is written and
-    only a neighbour advances n, so the loop has no branch on the test (a coin toss: measured
-    25-35% of the list build); past the end the writes land in the last entry, and a row that
-    long is refilled exactly (n >= cap says so). Else (straight into the table) only the
+    only a neighbour advances n, so the loop has no branch on the test, which the processor
+    guesses wrong often (the scan runs 25-35% faster so, docs/dem.md); past the end the writes
+    land in the last entry, and a row that long is refilled exactly (n >= cap says so). Else (straight into the table) only the
     neighbours are written: the next row's entries follow at once."""
     last = base + cap - 1
     for q in range(q0, q1):
