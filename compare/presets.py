@@ -201,7 +201,9 @@ def _quick():
         "quick (issue 7's trade study, docs/trade.md): the paper's caption contact law (r_c 0.6, "
         "mu 0.5) at t_c 0.02 with dt = t_c/10, 10 x 5 d_s box, 270 small particles (about half "
         "the paper's depth), mixed start, t = 500 (1000 at ratios 1.1, 1.2); its reference is "
-        "this reduced chute at dt = t_c/50, not the literal paper preset"),
+        "this reduced chute at dt = t_c/50, not the literal paper preset. Its P_s are those of a "
+        "half-depth flow: 13-32% above the paper's depth (docs/reproduce.md; --preset paper-depth "
+        "for that, ~34 min)"),
         t_end_by_ratio={1.1: 1000.0, 1.2: 1000.0},
         snapshot_times=(5.0, 50.0, 500.0))
 
