@@ -204,6 +204,45 @@ def read_run(run_dir, *, t_min=-np.inf, t_max=np.inf, lammps=None):
     return snaps, attrs
 
 
+class _LazySnapshots:
+    """Our run's snapshots in a time window, read from disk only when sliced or indexed."""
+
+    def __init__(self, run, index):
+        self._run, self._index = run, index
+
+    def __len__(self):
+        return len(self._index)
+
+    def __getitem__(self, k):
+        if isinstance(k, slice):
+            return [self._run[int(i)] for i in self._index[k]]
+        return self._run[int(self._index[k])]
+
+
+def _lazy_run(run_dir, t_min, t_max, lammps):
+    """(snapshots, times, attrs) as :func:`read_run`, but for our DEM's run directories the
+    snapshots are read only when used: a saved ``profiles.nc`` that covers them all is reused
+    from the snapshots' times alone (a file's attribute, not its arrays), and a run that went
+    on reads only its new snapshots."""
+    run_dir = os.fspath(run_dir)
+    if not (os.path.isdir(run_dir) and glob.glob(os.path.join(run_dir, "snapshots", "*.h5"))):
+        snaps, attrs = read_run(run_dir, t_min=t_min, t_max=t_max, lammps=lammps)
+        return snaps, np.array([s.t for s in snaps]), attrs
+    from dem.snapshots import Run
+
+    run = Run(run_dir)
+    index = np.flatnonzero((run.times >= t_min) & (run.times <= t_max))
+    if not index.size:
+        raise ValueError(f"run_dir = {run_dir!r}: no snapshot with {t_min} <= t <= {t_max}")
+    attrs = {}
+    scene = os.path.join(run_dir, "scene.toml")
+    if os.path.exists(scene):
+        with open(scene) as f:
+            attrs["scene"] = f.read()
+    attrs["source"] = "segcal-dem"
+    return _LazySnapshots(run, index), run.times[index], attrs
+
+
 def profiles(run_dir, *, z=None, dz=0.1, width=0.5, stress="auto", t_min=-np.inf,
              t_max=np.inf, save=True, recompute=False, lammps=None):
     """The coarse-grained time series of a run, saved as ``RUN_DIR/profiles.nc``.
@@ -231,9 +270,8 @@ def profiles(run_dir, *, z=None, dz=0.1, width=0.5, stress="auto", t_min=-np.inf
     xarray.Dataset
         Dims ``(t, z)``; see :func:`profiles_from_snapshots`.
     """
-    snaps, attrs = read_run(run_dir, t_min=t_min, t_max=t_max, lammps=lammps)
+    snaps, times, attrs = _lazy_run(run_dir, t_min, t_max, lammps)
     path = os.path.join(os.fspath(run_dir), PROFILES_FILE)
-    times = np.array([s.t for s in snaps])
     ds = None
     if not recompute and z is None and os.path.exists(path):
         with xr.open_dataset(path, engine="h5netcdf") as old:
@@ -241,8 +279,8 @@ def profiles(run_dir, *, z=None, dz=0.1, width=0.5, stress="auto", t_min=-np.inf
                     and old.attrs.get("width") == width and old.attrs.get("dz") == dz
                     and old.attrs.get("stress_option", "auto") == stress)
             n_old = old.sizes.get("t", 0)
-            if same and n_old <= len(snaps) and np.allclose(old.t.values, times[:n_old]):
-                if n_old == len(snaps):
+            if same and n_old <= len(times) and np.allclose(old.t.values, times[:n_old]):
+                if n_old == len(times):
                     return old.load()
                 # a run that went on: coarse-grain only the new snapshots, on the old grid
                 new = snaps[n_old:]
@@ -253,9 +291,9 @@ def profiles(run_dir, *, z=None, dz=0.1, width=0.5, stress="auto", t_min=-np.inf
                                                     stress=stress, attrs=attrs)
                     ds = xr.concat([old.load(), extra], dim="t", data_vars="all",
                                    combine_attrs="override")
-                    ds.attrs["n_snapshots"] = len(snaps)
+                    ds.attrs["n_snapshots"] = len(times)
     if ds is None:
-        ds = profiles_from_snapshots(snaps, z=z, dz=dz, width=width, stress=stress, attrs=attrs)
+        ds = profiles_from_snapshots(snaps[:], z=z, dz=dz, width=width, stress=stress, attrs=attrs)
     ds.attrs["stress_option"] = stress
     if save:
         tmp = path + ".tmp"

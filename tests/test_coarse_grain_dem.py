@@ -95,3 +95,19 @@ def test_cli_fit_takes_the_steady_tolerance_in_peclet_terms(run_dir, capsys):
     assert f"{tol:.3g}" in capsys.readouterr().out
     assert main(["fit", str(run_dir), "--force", "--peclet-tolerance", "2"]) == 2
     assert "peclet_tolerance = 2" in capsys.readouterr().err
+
+
+def test_saved_profiles_are_reused_without_reading_the_snapshots(run_dir, monkeypatch):
+    import dem.snapshots
+    import xarray as xr
+
+    first = dem.profiles(run_dir)
+
+    def refuse(path):
+        raise AssertionError(f"read {path}")
+
+    monkeypatch.setattr(dem.snapshots, "read_snapshot", refuse)
+    again = dem.profiles(run_dir)
+    xr.testing.assert_identical(again, first)
+    with pytest.raises(AssertionError, match="read"):   # a fresh computation does read them
+        dem.profiles(run_dir, recompute=True, save=False)

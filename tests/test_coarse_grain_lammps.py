@@ -110,7 +110,7 @@ def test_glob_and_bad_dumps(tmp_path):
         profiles(tmp_path / "missing")
 
 
-def test_a_run_that_went_on_is_extended_not_recomputed(tmp_path):
+def test_a_run_that_went_on_is_extended_not_recomputed(tmp_path, monkeypatch):
     snaps = [make_snapshot(k % 2, t=float(k), step=k) for k in range(4)]  # within one grid
     d = tmp_path / "run"
     for k, s in enumerate(snaps[:2]):
@@ -118,7 +118,13 @@ def test_a_run_that_went_on_is_extended_not_recomputed(tmp_path):
     first = profiles(d, stress="weight")
     for k, s in enumerate(snaps[2:], start=2):
         write_snapshot(str(d / "snapshots" / f"snap_{k:06d}.h5"), s)
+    import dem.snapshots
+
+    read = []
+    real = dem.snapshots.read_snapshot
+    monkeypatch.setattr(dem.snapshots, "read_snapshot", lambda path: read.append(path) or real(path))
     grown = profiles(d, stress="weight")
+    assert len(read) == 2   # only the new snapshots are read
     fresh = profiles_from_snapshots(snaps, z=first.z.values, stress="weight")
     assert grown.sizes["t"] == 4 and np.array_equal(grown.z, first.z)
     assert np.allclose(grown.phi, fresh.phi, equal_nan=True)
