@@ -52,17 +52,50 @@ RUNS_DIR = "runs"
 
 
 # ----------------------------------------------------------------------------- the worker task
+#: The most snapshot memory a worker keeps to coarse-grain without reading them back [bytes].
+KEEP_SNAPSHOT_BYTES = 1.5e9
+
+
+class _Kept:
+    """``dem.simulate``'s ``on_snapshot``: keeps the snapshots it is given, up to ``limit`` bytes
+    (then none: the files are read back instead)."""
+
+    def __init__(self, limit=KEEP_SNAPSHOT_BYTES):
+        self.snapshots, self.limit, self.bytes = [], limit, 0
+
+    def __call__(self, snap):
+        if self.snapshots is None:
+            return
+        self.bytes += sum(v.nbytes for v in vars(snap).values() if isinstance(v, np.ndarray))
+        if self.bytes > self.limit:
+            self.snapshots = None
+        else:
+            self.snapshots.append(snap)
+
+    def whole(self, run_dir):
+        """The kept snapshots if they are all of the run's (a fresh run), else None."""
+        import dem
+
+        if self.snapshots is None or len(self.snapshots) != len(dem.open_run(run_dir)):
+            return None
+        return self.snapshots
+
+
 def run_task(scene, run_dir, threads, *, width=0.5, dz=0.1):
     """Sweep task: ``dem.simulate`` the scene, then coarse-grain it (``profiles.nc``).
 
     Coarse-graining on the worker spreads its cost over the cluster; the main process then
-    reads the saved profiles. Returns :func:`compare.sweep.simulate_task`'s dict.
+    reads the saved profiles. The snapshots the run writes are kept in memory (up to
+    :data:`KEEP_SNAPSHOT_BYTES`) and coarse-grained from there: reading them back was ~80% of
+    the cost on an idle machine (1.5-2x faster so with another run beside it). A resumed run
+    reads its files. Returns :func:`compare.sweep.simulate_task`'s dict.
     """
     import dem
     from compare.sweep import simulate_task
 
-    value = simulate_task(scene, run_dir, threads)
-    dem.profiles(run_dir, width=width, dz=dz)
+    kept = _Kept()
+    value = simulate_task(scene, run_dir, threads, on_snapshot=kept)
+    dem.profiles(run_dir, width=width, dz=dz, snapshots=kept.whole(run_dir))
     return value
 
 

@@ -95,8 +95,9 @@ def scene_key(scene, engine_version=None) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:12]
 
 
-def simulate_task(scene, run_dir, threads):
-    """The default task: ``dem.simulate(scene, run_dir)`` without a progress bar.
+def simulate_task(scene, run_dir, threads, *, on_snapshot=None):
+    """The default task: ``dem.simulate(scene, run_dir)`` without a progress bar
+    (``on_snapshot``: as :func:`dem.simulate`'s).
 
     Returns
     -------
@@ -107,7 +108,7 @@ def simulate_task(scene, run_dir, threads):
 
     import dem
 
-    sim = dem.simulate(scene, run_dir, progress=False, threads=threads)
+    sim = dem.simulate(scene, run_dir, progress=False, threads=threads, on_snapshot=on_snapshot)
     return {"t": float(sim.time), "steps": int(sim.step_count), "threads": int(numba.get_num_threads())}
 
 

@@ -219,13 +219,16 @@ class _LazySnapshots:
         return self._run[int(self._index[k])]
 
 
-def _lazy_run(run_dir, t_min, t_max, lammps):
+def _lazy_run(run_dir, t_min, t_max, lammps, given=None):
     """(snapshots, times, attrs) as :func:`read_run`, but for our DEM's run directories the
     snapshots are read only when used: a saved ``profiles.nc`` that covers them all is reused
     from the snapshots' times alone (a file's attribute, not its arrays), and a run that went
-    on reads only its new snapshots."""
+    on reads only its new snapshots. ``given``: the run's snapshots in memory instead (all of
+    them, checked against the files' times)."""
     run_dir = os.fspath(run_dir)
     if not (os.path.isdir(run_dir) and glob.glob(os.path.join(run_dir, "snapshots", "*.h5"))):
+        if given is not None:
+            raise ValueError(f"snapshots: given, but run_dir = {run_dir!r} holds no snapshots/*.h5 of ours")
         snaps, attrs = read_run(run_dir, t_min=t_min, t_max=t_max, lammps=lammps)
         return snaps, np.array([s.t for s in snaps]), attrs
     from dem.snapshots import Run
@@ -234,17 +237,23 @@ def _lazy_run(run_dir, t_min, t_max, lammps):
     index = np.flatnonzero((run.times >= t_min) & (run.times <= t_max))
     if not index.size:
         raise ValueError(f"run_dir = {run_dir!r}: no snapshot with {t_min} <= t <= {t_max}")
+    if given is not None:
+        given = list(given)
+        if len(given) != len(run.times) or not np.array_equal([g.t for g in given], run.times):
+            raise ValueError(f"snapshots: {len(given)} given, but they are not the {len(run.times)} "
+                             f"snapshots of run_dir = {run_dir!r} (their times differ)")
     attrs = {}
     scene = os.path.join(run_dir, "scene.toml")
     if os.path.exists(scene):
         with open(scene) as f:
             attrs["scene"] = f.read()
     attrs["source"] = "segcal-dem"
-    return _LazySnapshots(run, index), run.times[index], attrs
+    snaps = _LazySnapshots(run, index) if given is None else [given[k] for k in index]
+    return snaps, run.times[index], attrs
 
 
 def profiles(run_dir, *, z=None, dz=0.1, width=0.5, stress="auto", t_min=-np.inf,
-             t_max=np.inf, save=True, recompute=False, lammps=None):
+             t_max=np.inf, save=True, recompute=False, lammps=None, snapshots=None):
     """The coarse-grained time series of a run, saved as ``RUN_DIR/profiles.nc``.
 
     Parameters
@@ -264,13 +273,17 @@ def profiles(run_dir, *, z=None, dz=0.1, width=0.5, stress="auto", t_min=-np.inf
         snapshots added since (a run that went on) are coarse-grained, on the saved grid.
     lammps : dict, optional
         Keywords for :func:`dem.read_lammps_dump` (``length``, ``g``, ``dt``, ...).
+    snapshots : sequence of dem.Snapshot, optional
+        Every snapshot of our run in ``run_dir``, already in memory (e.g. kept by
+        ``dem.simulate``'s ``on_snapshot``), so that none is read back; checked against the
+        files' times. The result is the same.
 
     Returns
     -------
     xarray.Dataset
         Dims ``(t, z)``; see :func:`profiles_from_snapshots`.
     """
-    snaps, times, attrs = _lazy_run(run_dir, t_min, t_max, lammps)
+    snaps, times, attrs = _lazy_run(run_dir, t_min, t_max, lammps, snapshots)
     path = os.path.join(os.fspath(run_dir), PROFILES_FILE)
     ds = None
     if not recompute and z is None and os.path.exists(path):

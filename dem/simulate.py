@@ -204,8 +204,15 @@ def _physics(scene: Scene) -> Scene:
     return scene.replace(time={"t_end": 0.0})
 
 
+def _output(run_dir, k, sim, on_snapshot):
+    snap = sim.snapshot()
+    write_snapshot(snapshot_path(run_dir, k), snap)
+    if on_snapshot is not None:
+        on_snapshot(snap)
+
+
 def simulate(scene: Scene, run_dir, *, t_end: float | None = None, progress: bool = True,
-             threads=None) -> Simulation:
+             threads=None, on_snapshot=None) -> Simulation:
     """Run ``scene`` into ``run_dir``, resuming from its checkpoint if there is one.
 
     Parameters
@@ -219,6 +226,10 @@ def simulate(scene: Scene, run_dir, *, t_end: float | None = None, progress: boo
     progress : bool
         Show a tqdm bar (simulated time, particle-steps per second, time left).
     threads : int, optional
+    on_snapshot : callable, optional
+        Called with each :class:`dem.Snapshot` this call writes, after writing it (a resumed
+        run's earlier snapshots are not passed again): e.g. to coarse-grain without reading
+        the files back (``compare.reproduce.run_task``).
 
     Returns
     -------
@@ -251,7 +262,7 @@ def simulate(scene: Scene, run_dir, *, t_end: float | None = None, progress: boo
         sim = Simulation(scene, threads=threads)
         log.write(f"start: {sim.n_flow} flowing + {len(sim.diameters) - sim.n_flow} base particles, "
                   f"dt = {dt:.6g}, model = {scene.contact.model}")
-        write_snapshot(snapshot_path(run_dir, 0), sim.snapshot())
+        _output(run_dir, 0, sim, on_snapshot)
     scene.to_toml(os.path.join(run_dir, "scene.toml"))
 
     bar = None
@@ -271,7 +282,7 @@ def simulate(scene: Scene, run_dir, *, t_end: float | None = None, progress: boo
             s = sim.step_count
             k = outs.index_at(s)
             if k is not None:
-                write_snapshot(snapshot_path(run_dir, k), sim.snapshot())
+                _output(run_dir, k, sim, on_snapshot)
             if cks.index_at(s) is not None and s != end_step:
                 sim.save_checkpoint(ckpt)
             if bar is not None:

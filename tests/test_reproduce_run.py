@@ -83,3 +83,44 @@ def test_interrupted_reproduce_resumes(tmp_path, tiny_preset, scheduler):
                                "analysis failed")
     assert all(os.path.exists(os.path.join(r.run_dir, "profiles.nc")) for r in second.runs)
     assert second.figures["fig2_snapshots"].startswith("skipped")
+
+
+def test_the_worker_coarse_grains_what_it_ran_without_reading_it_back(tmp_path, monkeypatch):
+    import xarray as xr
+
+    import dem.snapshots
+
+    scene = dem.Scene.tiny(2.0, n_small=40, t_end=0.1, time={"output_interval": 0.01})
+    real = dem.snapshots.read_snapshot
+    read = []
+    monkeypatch.setattr(dem.snapshots, "read_snapshot", lambda path: read.append(path) or real(path))
+    fresh = tmp_path / "fresh"
+    R.run_task(scene, fresh, 1)
+    assert read == []                                      # kept in memory, none read back
+    with xr.open_dataset(fresh / "profiles.nc", engine="h5netcdf") as saved:
+        xr.testing.assert_identical(saved.load(), dem.profiles(fresh, recompute=True, save=False))
+    assert len(read) == len(dem.open_run(fresh)) == 11     # (the check itself reads them)
+
+    # a resumed run (half of it on disk already) reads its files: the same profiles either way
+    resumed = tmp_path / "resumed"
+    dem.simulate(scene, resumed, t_end=0.05, progress=False, threads=1)
+    read.clear()
+    R.run_task(scene, resumed, 1)
+    assert len(read) == 11
+    with xr.open_dataset(resumed / "profiles.nc", engine="h5netcdf") as saved:
+        xr.testing.assert_identical(saved.load(), dem.profiles(resumed, recompute=True, save=False))
+
+    # past the memory limit nothing is kept
+    kept = R._Kept(limit=1.0)
+    dem.simulate(scene, tmp_path / "limited", progress=False, threads=1, on_snapshot=kept)
+    assert kept.whole(tmp_path / "limited") is None
+
+
+def test_given_snapshots_must_be_the_runs(tmp_path):
+    scene = dem.Scene.tiny(2.0, n_small=40, t_end=0.03, time={"output_interval": 0.01})
+    kept = R._Kept()
+    dem.simulate(scene, tmp_path, progress=False, threads=1, on_snapshot=kept)
+    snaps = kept.whole(tmp_path)
+    assert len(snaps) == 4 and [s.t for s in snaps] == list(dem.open_run(tmp_path).times)
+    with pytest.raises(ValueError, match="snapshots: 3 given"):
+        dem.profiles(tmp_path, snapshots=snaps[1:], save=False)
