@@ -36,7 +36,7 @@ PAPER_FIT = (7.35, 5.21)   # the paper's P_max and k of eq. (13), for reference
 TABLE_CUTS = (1000.0, 1500.0, 2000.0, 2500.0, 3000.0, 4000.0, 6000.0, 8000.0)
 CUTS = (250.0, 500.0, 750.0, 1000.0, 1250.0, 1500.0, 2000.0, 2500.0, 3000.0, 3500.0, 4000.0, 6000.0, 8000.0)
 
-#: run groups: label -> glob of settings under OUT/reduced (or OUT/paper for the paper preset)
+#: run groups: label -> glob (or globs) of settings under OUT/reduced (or OUT/paper for the paper preset)
 GROUPS = {
     "deep, dt t_c/50": "reduced/depth-22-long*",
     "deep, dt t_c/10": "reduced/candidate-depth22-dt10-long-seed*",
@@ -45,7 +45,8 @@ GROUPS = {
     "deep 5 x 5 box, dt t_c/10": "reduced/candidate-depth22-dt10-box5-seed*",
     "deep 40 x 5 box, dt t_c/10": "reduced/candidate-depth22-dt10-box40*",
     "deep 20 x 5 box, dt t_c/10": "reduced/candidate-depth22-dt10-box20-seed*",
-    "deep 83.3 x 5 box, dt t_c/10": "reduced/candidate-depth22-dt10-box83*",
+    "deep 83.3 x 5 box, dt t_c/10": ("reduced/candidate-depth22-dt10-box83", "reduced/candidate-depth22-dt10-box83-seed*"),
+    "deep 1.1, 83.3 x 5 box, dt t_c/10": "reduced/candidate-depth22-dt10-box83-1.1",
     "deep, profile start (eq. 7 at 0.6x eq. 13)": "reduced/candidate-depth22-dt10-profile-low*",
     "deep, profile start (eq. 7 at 1.4x eq. 13)": "reduced/candidate-depth22-dt10-profile-high*",
     "deep 1.1, profile start (0.6x, 1.4x eq. 13)": "reduced/candidate-depth22-dt10-profile-1.1*",
@@ -69,7 +70,8 @@ def _runs(out: Path, groups=None):
     for group, pattern in GROUPS.items():
         if groups is not None and group not in groups:
             continue
-        for setting in sorted(glob.glob(str(out / pattern))):
+        patterns = (pattern,) if isinstance(pattern, str) else pattern
+        for setting in sorted(p for pat in patterns for p in glob.glob(str(out / pat))):
             for run_dir in sorted(glob.glob(os.path.join(setting, "runs", "*"))):
                 if not os.path.exists(os.path.join(run_dir, "scene.toml")):
                     continue
@@ -165,7 +167,7 @@ def plots(rows, series, img_dir: Path, tag=""):
     ratios = sorted({s["ratio"] for s in series})
     colours = dict(zip(GROUPS, ("k", "tab:blue", "tab:blue", "tab:green", "tab:orange", "tab:purple", "gold",
                                 "tab:cyan", "tab:pink", "tab:olive", "tab:olive", "navy", "navy", "tab:red", "tab:brown",
-                                "tab:gray", "tab:gray")))
+                                "tab:gray", "tab:gray", "tab:red")))
     fig, axes = _grid(plt, len(ratios))
     for ax, ratio in zip(axes, ratios):
         seen = set()
@@ -236,7 +238,7 @@ def main(argv=None):
     out = Path(args.out)
     rows, series = analyse(out, args.peclet_tolerance, args.groups)
     if not rows:
-        raise SystemExit(f"no runs of {', '.join(GROUPS.values())} under {out}")
+        raise SystemExit(f"no runs of {', '.join(map(str, GROUPS.values()))} under {out}")
     frame = pd.DataFrame(rows)
     csv = out / "reduced" / (f"depth_lengths{tag}.csv" if args.peclet_tolerance is None
                              else f"depth_lengths{tag}_ptol.csv")
