@@ -169,6 +169,17 @@ def _lammps_settings(run_dir):
     return out
 
 
+def _dem_attrs(run_dir):
+    """The profiles' attrs of one of our runs: its scene's TOML text (where there is one), the source."""
+    attrs = {}
+    scene = os.path.join(run_dir, "scene.toml")
+    if os.path.exists(scene):
+        with open(scene) as f:
+            attrs["scene"] = f.read()
+    attrs["source"] = "segcal-dem"
+    return attrs
+
+
 def read_run(run_dir, *, t_min=-np.inf, t_max=np.inf, lammps=None):
     """Snapshots of a run directory: ours (``snapshots/*.h5``) or LAMMPS text dumps.
 
@@ -184,11 +195,7 @@ def read_run(run_dir, *, t_min=-np.inf, t_max=np.inf, lammps=None):
         from dem.snapshots import read_snapshots
 
         snaps = read_snapshots(run_dir, t_min=t_min, t_max=t_max)
-        scene = os.path.join(run_dir, "scene.toml")
-        if os.path.exists(scene):
-            with open(scene) as f:
-                attrs["scene"] = f.read()
-        attrs["source"] = "segcal-dem"
+        attrs = _dem_attrs(run_dir)
     else:
         files = _lammps_files(run_dir)
         if not files:
@@ -242,12 +249,7 @@ def _lazy_run(run_dir, t_min, t_max, lammps, given=None):
         if len(given) != len(run.times) or not np.array_equal([g.t for g in given], run.times):
             raise ValueError(f"snapshots: {len(given)} given, but they are not the {len(run.times)} "
                              f"snapshots of run_dir = {run_dir!r} (their times differ)")
-    attrs = {}
-    scene = os.path.join(run_dir, "scene.toml")
-    if os.path.exists(scene):
-        with open(scene) as f:
-            attrs["scene"] = f.read()
-    attrs["source"] = "segcal-dem"
+    attrs = _dem_attrs(run_dir)
     snaps = _LazySnapshots(run, index) if given is None else [given[k] for k in index]
     return snaps, run.times[index], attrs
 
