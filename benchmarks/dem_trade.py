@@ -267,12 +267,19 @@ def _base_reduced():
         *(Setting("candidate", f"depth22-dt10-profile-1.1{sfx}", {**DEEP_DT10, "time.t_end": t_end,
                   "start.kind": "profile"}, ratios=(1.1, 1.1), extends=ext,
                   per_ratio={"start.peclet": tuple(round(f * _paper_eq13(1.1), 2) for f in (0.6, 1.4))})
-          for sfx, t_end, ext in (("", 3000.0, None), ("-long", 6000.0, "candidate-depth22-dt10-profile-1.1"))),
+          for sfx, t_end, ext in (("", 3000.0, None), ("-long", 6000.0, "candidate-depth22-dt10-profile-1.1"),
+                                  ("-vlong", 12000.0, "candidate-depth22-dt10-profile-1.1-long"))),
         # dt = t_c/5 at the paper's depth: the runs as the dt = t_c/10 ones above (three seeds at
         # 2.0 and 1.5 to 3000, ratio 1.1 to 8000), for a paper-depth preset at half the steps
         *(Setting("candidate", f"depth22-dt5-seed{k}", {**DEEP_DT5, "time.t_end": 3000.0,
                   **({"seed": k} if k else {})}, ratios=(2.0, 1.5)) for k in range(3)),
         Setting("candidate", "depth22-dt5-1.1-seed0", {**DEEP_DT5, "time.t_end": 8000.0}, ratios=(1.1,)),
+        # is ratio 1.1 steady at 8000? The profile starts from above and below (to 6000) still
+        # bracket 3.1-3.5, above the mixed start's 2.76-2.90: the mixed start continued (dt =
+        # t_c/5, to 16000) and afresh at t_c/10 (seed 0, as paper-depth's, to 12000)
+        Setting("candidate", "depth22-dt5-1.1-long-seed0", {**DEEP_DT5, "time.t_end": 16000.0}, ratios=(1.1,),
+                extends="candidate-depth22-dt5-1.1-seed0"),
+        Setting("candidate", "depth22-dt10-1.1-vlong-seed0", {**DEEP_DT10, "time.t_end": 12000.0}, ratios=(1.1,)),
         # ratio 1.1 in the paper's own box at its depth (8757 flowing; run with --threads 2):
         # the reference the small ratios lack
         Setting("candidate", "depth22-dt10-box83-1.1", {**DEEP_BOX83, "time.t_end": 8000.0}, ratios=(1.1,)),

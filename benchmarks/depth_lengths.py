@@ -34,7 +34,8 @@ ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
 PAPER_FIT = (7.35, 5.21)   # the paper's P_max and k of eq. (13), for reference
 #: the table's columns by default (a subset of CUTS)
 TABLE_CUTS = (1000.0, 1500.0, 2000.0, 2500.0, 3000.0, 4000.0, 6000.0, 8000.0)
-CUTS = (250.0, 500.0, 750.0, 1000.0, 1250.0, 1500.0, 2000.0, 2500.0, 3000.0, 3500.0, 4000.0, 6000.0, 8000.0)
+CUTS = (250.0, 500.0, 750.0, 1000.0, 1250.0, 1500.0, 2000.0, 2500.0, 3000.0, 3500.0, 4000.0, 6000.0, 8000.0,
+        10000.0, 12000.0, 16000.0)
 
 #: run groups: label -> glob (or globs) of settings under OUT/reduced (or OUT/paper for the paper preset)
 GROUPS = {
