@@ -10,6 +10,7 @@ the machine gives two threads at that moment). Prints the ratios and the memory 
 
     python3 benchmarks/dem_throughput.py --state settled.data          # a LAMMPS data file
     python3 benchmarks/dem_throughput.py --settle 40000                # settle first (with our DEM)
+    python3 benchmarks/dem_throughput.py --state settled.data --numbering mixed   # as late in a long run
 
 Without ``--state`` the scene comes from ``gen_init.py --ratio 2`` and is settled with our
 DEM for ``--settle`` steps (the slab has landed and flows after ~80k steps at this dt), then written as a
@@ -85,21 +86,26 @@ def write_lammps_data(path, types, diam, x, v, w, box):
             f.write("%d %.17g %.17g %.17g %.17g %.17g %.17g\n" % (i + 1, *v[i], *w[i]))
 
 
-def engine_order(types, x):
+def engine_order(types, x, numbering="height"):
     """Engine slot -> particle of the data file: flowing particles from the bottom up (as
-    dem.build numbers them), then the base (type 3)."""
+    dem.build numbers them), then the base (type 3). ``numbering="mixed"``: the flowing
+    particles in a random order (seed 0), as a long run leaves them (the flow mixes them
+    vertically; docs/dem.md, "Long runs lose the bottom-up numbering")."""
     flow = types != 3
-    up = np.flatnonzero(flow)[np.argsort(x[flow, 2], kind="stable")]
+    if numbering == "mixed":
+        up = np.random.default_rng(0).permutation(np.flatnonzero(flow))
+    else:
+        up = np.flatnonzero(flow)[np.argsort(x[flow, 2], kind="stable")]
     return np.concatenate([up, np.flatnonzero(~flow)])
 
 
-def engine_from_state(types, diam, x, v, w, box_si, threads, scene):
+def engine_from_state(types, diam, x, v, w, box_si, threads, scene, numbering="height"):
     """A dem Engine on the LAMMPS state (SI -> d_s, sqrt(d_s/g) units)."""
     from dem.engine import Engine
 
     tv = np.sqrt(D_S / G)
     flow = types != 3
-    order = engine_order(types, x)
+    order = engine_order(types, x, numbering)
     L = (box_si["x"][1] - box_si["x"][0]) / D_S
     W = (box_si["y"][1] - box_si["y"][0]) / D_S
     c = scene.contact
@@ -174,6 +180,9 @@ def main(argv=None):
     ap.add_argument("--lmp", default=shutil.which("lmp") or "lmp", help="LAMMPS binary (pip install 'lammps[mpi]')")
     ap.add_argument("--model", default="friction", help="contact model for our DEM (friction)")
     ap.add_argument("--save-state", help="write the settled state here (LAMMPS data file)")
+    ap.add_argument("--numbering", choices=("height", "mixed"), default="height",
+                    help="our DEM's particle order: bottom-up as dem.build numbers a fresh scene (default), "
+                         "or mixed as late in a long run (LAMMPS sorts its atoms itself)")
     a = ap.parse_args(argv)
 
     import numba
@@ -226,7 +235,7 @@ def main(argv=None):
     mem = None
     for rep in range(a.repeat):
         for thr in range(1, max_thr + 1):
-            e = engine_from_state(types, diam, x, v, w, box, thr, scene)
+            e = engine_from_state(types, diam, x, v, w, box, thr, scene, a.numbering)
             e.step(200)  # warm: compile/load, first rebuilds
             c0 = time.process_time()
             t0 = time.perf_counter()
@@ -257,7 +266,7 @@ def main(argv=None):
             return float("nan")
         return float(np.median([n / d for n, d in zip(table[num], table[den])]))
 
-    print(f"\nbest of {a.repeat} (particle-steps per second, flowing particles; load average "
+    print(f"\nbest of {a.repeat} (particle-steps per second, flowing particles; {a.numbering} numbering; load average "
           f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores; GOMP_SPINCOUNT={os.environ.get('GOMP_SPINCOUNT')}):")
     for k in sorted(res):
         print(f"  {k:>10}: {max(res[k]):.3g} wall   {max(cpu[k]):.3g} per CPU-second")
