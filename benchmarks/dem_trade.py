@@ -274,9 +274,9 @@ def _base_reduced():
         *(Setting("candidate", f"depth22-dt5-seed{k}", {**DEEP_DT5, "time.t_end": 3000.0,
                   **({"seed": k} if k else {})}, ratios=(2.0, 1.5)) for k in range(3)),
         Setting("candidate", "depth22-dt5-1.1-seed0", {**DEEP_DT5, "time.t_end": 8000.0}, ratios=(1.1,)),
-        # is ratio 1.1 steady at 8000? The profile starts from above and below (to 6000) still
-        # bracket 3.1-3.5, above the mixed start's 2.76-2.90: the mixed start continued (dt =
-        # t_c/5, to 16000) and afresh at t_c/10 (seed 0, as paper-depth's, to 12000)
+        # is ratio 1.1 steady at 8000? The profile starts (to 6000) read 3.1-3.5, above the mixed
+        # start's 2.76-2.90: they continued to 12000 (above), the mixed start at dt = t_c/5 to
+        # 16000 and afresh at t_c/10 (seed 0) to 12000. All end at 2.73-2.93 (docs/trade.md)
         Setting("candidate", "depth22-dt5-1.1-long-seed0", {**DEEP_DT5, "time.t_end": 16000.0}, ratios=(1.1,),
                 extends="candidate-depth22-dt5-1.1-seed0"),
         Setting("candidate", "depth22-dt10-1.1-vlong-seed0", {**DEEP_DT10, "time.t_end": 12000.0}, ratios=(1.1,)),
