@@ -283,6 +283,9 @@ def _base_reduced():
         # ratio 1.1 in the paper's own box at its depth (8757 flowing; run with --threads 2):
         # the reference the small ratios lack
         Setting("candidate", "depth22-dt10-box83-1.1", {**DEEP_BOX83, "time.t_end": 8000.0}, ratios=(1.1,)),
+        # 2.40 at 8000, still rising 3% from 6000 (the 10 d_s box: 2.73-2.93): carried on
+        Setting("candidate", "depth22-dt10-box83-1.1-long", {**DEEP_BOX83, "time.t_end": 12000.0}, ratios=(1.1,),
+                extends="candidate-depth22-dt10-box83-1.1"),
         Setting("width", "0.25", analysis={"width": 0.25}, dem=False),
         Setting("width", "1.0", analysis={"width": 1.0}, dem=False),
         Setting("window", "50", analysis={"window_length": 50.0}, dem=False),
