@@ -190,7 +190,6 @@ def read_run(run_dir, *, t_min=-np.inf, t_max=np.inf, lammps=None):
     run_dir = os.fspath(run_dir)
     if not os.path.isdir(run_dir):
         raise ValueError(f"run_dir = {run_dir!r}: not a directory")
-    attrs = {}
     if glob.glob(os.path.join(run_dir, "snapshots", "*.h5")):
         from dem.snapshots import read_snapshots
 
@@ -204,8 +203,7 @@ def read_run(run_dir, *, t_min=-np.inf, t_max=np.inf, lammps=None):
         kw = _lammps_settings(run_dir)
         kw.update(lammps or {})
         snaps = [s for s in read_lammps_run(files, **kw) if t_min <= s.t <= t_max]
-        attrs["source"] = "lammps"
-        attrs["lammps_settings"] = json.dumps(kw)
+        attrs = {"source": "lammps", "lammps_settings": json.dumps(kw)}
     if not snaps:
         raise ValueError(f"run_dir = {run_dir!r}: no snapshot with {t_min} <= t <= {t_max}")
     return snaps, attrs
