@@ -13,7 +13,7 @@ ratios each figure shows).
 - ``paper-depth``: quick's chute at the paper's depth (600 small particles, ~22 d_s) with the
   run lengths that depth needs (t = 3000 at ratio 2 to 8000 at 1.1): P_s within a few per
   cent of the paper's at 1.5 and 2.0 (docs/trade.md; its 10 d_s box reads 7-9% above the
-  paper's 83.3 d_s box there, 14-22% at 1.1), 34 minutes end to end on 2 cores
+  paper's 83.3 d_s box there, 8-16% at 1.1), 34 minutes end to end on 2 cores
   (measured; two complete realisations in docs/reproduce.md: P_max within 2%, k within 7% of the paper's).
 - ``paper``: the paper's chute with the contact law of its Table 1 caption (r_c 0.6,
   t_c 0.005, mu 0.5), see DESIGN.md.
