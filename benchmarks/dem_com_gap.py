@@ -44,6 +44,7 @@ def main(argv=None):
     while sim.time < a.t_end - 1e-9:
         sim.step(steps)
         z = sim.positions[:n, 2]
+        small = sim.species[:n] == dem.snapshots.SPECIES_SMALL   # rows are renumbered by height
         gap = z[~small].mean() - z[small].mean()
         ref = LAMMPS_GAP.get(int(round(sim.time)), "")
         print(f"t = {sim.time:8.2f}  gap = {gap:6.2f}  {ref!s:>5}  vx = {sim.velocities[:n, 0].mean():6.2f}"

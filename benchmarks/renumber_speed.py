@@ -1,11 +1,12 @@
 #!/usr/bin/env python3
-"""What renumbering the flowing particles by height would give a long run.
+"""What renumbering the flowing particles by height (dem.simulate.RENUMBER_EVERY) gives a long run.
 
 A long run's flow mixes the particles vertically, so the bottom-up numbering of ``dem.build``
 is lost and the threads' chunks of rows interleave in space (docs/dem.md, "Long runs lose the
-bottom-up numbering"). This times a checkpoint's DEM as the run left its particles and with
-them sorted by height again, the two alternated, the list rebuilt and the tangential springs
-reset in both (the same perturbation), and prints particle-steps per second::
+bottom-up numbering"); the engine renumbers them by height every RENUMBER_EVERY list builds.
+This times a checkpoint's DEM with renumbering off (as the checkpoint's rows are: an engine
+before 2026.12.18-5 never renumbered) and on (renumbered at the first build, then every
+RENUMBER_EVERY), the two alternated, and prints particle-steps per second::
 
     python3 benchmarks/renumber_speed.py CHECKPOINT.h5 [--threads 1 2] [--steps 1000] [--repeat 2]
 """
@@ -20,31 +21,33 @@ import time
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 os.environ.setdefault("NUMBA_CACHE_DIR", os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", ".numba_cache"))
 
-import numpy as np  # noqa: E402
-
-# the per-particle arrays of dem.engine.Engine that a renumbering permutes (the rest are
-# recomputed by the rebuild and the priming force pass)
-PER_PARTICLE = ("pos", "vel", "omega", "acc", "alpha", "radius", "diameters", "inv_mass", "inv_inertia", "wall_hist")
-
-
-def rate(checkpoint, threads, steps, by_height):
+def rate(checkpoint, threads, steps, renumber):
     """Particle-steps per second of ``steps`` steps from the checkpoint."""
     import dem
+    from dem import _kernels as K
 
     sim = dem.Simulation.from_checkpoint(checkpoint, threads=threads)
     e = sim.engine
-    nf = e.n_flow
-    if by_height:
-        order = np.argsort(e.pos[:nf, 2], kind="stable")
-        for name in PER_PARTICLE:
-            a = getattr(e, name)
-            a[:nf] = a[order]
-    e._rebuild(carry=False)
-    e._prime()
-    sim.step(20)   # warm: compiled code loaded, first rebuilds
+    every = e.renumber_every
+    e.renumber_every = 1 if renumber else 0
+    builds = e.istate[K.I_NBUILDS]
+    while e.istate[K.I_NBUILDS] == builds:   # warm (compiled code loaded) up to the next build
+        sim.step(10)
+    e.renumber_every = every if renumber else 0
     t0 = time.perf_counter()
     sim.step(steps)
-    return steps * nf / (time.perf_counter() - t0)
+    return steps * e.n_flow / (time.perf_counter() - t0), cross_fraction(e)
+
+
+def cross_fraction(engine, chunks=2):
+    """Fraction of the listed flowing pairs whose rows fall in different chunks when the rows
+    are split into ``chunks`` equal parts (what the threads' chunks share)."""
+    import numpy as np
+
+    i, j = engine.neighbour_pairs()
+    flowing = j < engine.n_flow
+    size = -(-engine.n_flow // chunks)
+    return float(np.mean(i[flowing] // size != j[flowing] // size))
 
 
 def main(argv=None):
@@ -57,11 +60,12 @@ def main(argv=None):
     if a.steps < 1 or a.repeat < 1 or min(a.threads) < 1:
         raise SystemExit(f"--steps {a.steps}, --repeat {a.repeat}, --threads {a.threads}: each must be >= 1")
     for rep in range(a.repeat):
-        for by_height in (False, True):
+        for renumber in (False, True):
             for thr in a.threads:
-                r = rate(a.checkpoint, thr, a.steps, by_height)
-                print(f"repetition {rep + 1}, {'sorted by height' if by_height else 'as the run left them'}, "
-                      f"{thr} thread(s): {r:.3g} particle-steps/s", flush=True)
+                r, cross = rate(a.checkpoint, thr, a.steps, renumber)
+                print(f"repetition {rep + 1}, {'renumbered' if renumber else 'rows as the checkpoint has them'}, "
+                      f"{thr} thread(s): {r:.3g} particle-steps/s ({100 * cross:.0f}% of the flowing pairs "
+                      "join the two halves of the rows)", flush=True)
 
 
 if __name__ == "__main__":

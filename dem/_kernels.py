@@ -52,8 +52,10 @@ TOO_FAST = 5          # info[0] = one-step displacement, info[1] = particle
 MODEL_NORMAL, MODEL_TDISS, MODEL_FRICTION = 0, 1, 2
 
 # params (float64 array) layout
-P_DT, P_KN, P_GN, P_KT, P_GT, P_MU, P_L, P_W, P_GX, P_GY, P_GZ, P_SKIN, P_WALL, P_WALLZ, P_MAXOV, P_LOSTZ = range(16)
-N_PARAMS = 16
+# P_RENUM: renumber the flowing particles by height at every P_RENUM-th list build (0: never)
+(P_DT, P_KN, P_GN, P_KT, P_GT, P_MU, P_L, P_W, P_GX, P_GY, P_GZ, P_SKIN, P_WALL, P_WALLZ, P_MAXOV, P_LOSTZ,
+ P_RENUM) = range(17)
+N_PARAMS = 17
 # istate (int64 array) layout
 # I_DRIFTED: the next step's drift is already done; I_SINCE: drifts since the last list build
 I_STEP, I_REBUILD, I_NBUILDS, I_NPAIRS, I_DRIFTED, I_SINCE = range(6)
@@ -280,6 +282,85 @@ def _build_reverse(n_flow, nl_start, nl_j, rev_start, rev_pair):
             if j < n_flow:
                 rev_pair[fill[j]] = k
                 fill[j] += 1
+
+
+@njit(cache=True, error_model="numpy")
+def _take(a, order, n):
+    """Rows 0 .. n - 1 of ``a`` put in ``order`` (row r gets old row order[r])."""
+    a[:n] = a[:n][order]
+
+
+@njit(cache=True, error_model="numpy")
+def renumber(n_flow, carry, pos, vel, omega, radius, inv_mass, inv_inertia, acc, alpha, x_ref, disp2,
+             wall_hist, wall_f, wall_t, F, T, ovr, ovk, ids, nl_start, nl_j, hist, scratch_start, scratch_j,
+             scratch_hist):
+    """Number the flowing particles from the bottom up again (stable sort by height).
+
+    The flow mixes them vertically, and rows far apart in height then share contacts: each
+    thread's chunk of rows stops being a layer and the threaded step loses most of its gain
+    (docs/dem.md, "Long runs lose the bottom-up numbering"). Every per-particle array is
+    permuted and ``ids`` (row -> particle number of dem.build) with them; the fixed particles
+    keep their rows. With ``carry`` (friction) the neighbour list is rewritten in the new
+    numbering so that the next build carries the springs: a pair whose order flips moves to
+    the other particle's row with minus its spring (delta_t is the first particle's
+    displacement relative to the second's). Already in order (e.g. a retry after TABLE_FULL):
+    nothing changes. Returns whether anything moved.
+    """
+    order = np.argsort(pos[:n_flow, 2], kind="mergesort")
+    moved = False
+    for r in range(n_flow):
+        if order[r] != r:
+            moved = True
+            break
+    if not moved:
+        return False
+    for a in (pos, vel, omega, acc, alpha, x_ref, wall_hist, wall_f, wall_t, F, T):
+        _take(a, order, n_flow)
+    for a in (radius, inv_mass, inv_inertia, disp2, ovr):
+        _take(a, order, n_flow)
+    _take(ovk, order, n_flow)
+    _take(ids, order, n_flow)
+    if not carry:
+        return True
+    inv = np.empty(n_flow, np.int64)
+    for r in range(n_flow):
+        inv[order[r]] = r
+    m = nl_start[n_flow]
+    for r in range(n_flow + 1):
+        scratch_start[r] = 0
+    for a in range(n_flow):
+        for k in range(nl_start[a], nl_start[a + 1]):
+            b = nl_j[k]
+            row = inv[a] if b >= n_flow else min(inv[a], inv[b])
+            scratch_start[row + 1] += 1
+    for r in range(n_flow):
+        scratch_start[r + 1] += scratch_start[r]
+    fill = scratch_start[:n_flow].copy()
+    for a in range(n_flow):
+        for k in range(nl_start[a], nl_start[a + 1]):
+            b = nl_j[k]
+            pa = inv[a]
+            sign = 1.0
+            if b >= n_flow:
+                row, partner = pa, b
+            else:
+                pb = inv[b]
+                if pa < pb:
+                    row, partner = pa, pb
+                else:
+                    row, partner, sign = pb, pa, -1.0
+            q = fill[row]
+            fill[row] += 1
+            scratch_j[q] = partner
+            for c in range(3):
+                scratch_hist[q, c] = sign * hist[k, c]
+    for r in range(n_flow + 1):
+        nl_start[r] = scratch_start[r]
+    for k in range(m):
+        nl_j[k] = scratch_j[k]
+        for c in range(3):
+            hist[k, c] = scratch_hist[k, c]
+    return True
 
 
 @njit(cache=True, error_model="numpy")
@@ -1192,7 +1273,7 @@ def prime(model, serial, pos, vel, omega, radius, inv_mass, inv_inertia, n_flow,
 def run_steps(n_steps, model, serial, pos, vel, omega, radius, inv_mass, inv_inertia, n_flow, n_total, params,
               nl_start, nl_j, hist, wall_hist, rev_start, rev_pair, scratch_start, scratch_j, scratch_hist,
               pf, pti, ptj, touch, F, T, wall_f, wall_t, ovr, ovk, acc, alpha, x_ref, frame, disp2, istate, info,
-              chunk_start, Fb, Tb):
+              chunk_start, Fb, Tb, ids):
     """Advance ``n_steps`` Velocity-Verlet steps. Returns (status, steps done).
 
     ``serial`` (one thread) sums forces by Newton's third law in one pass. Threaded, rotating
@@ -1206,11 +1287,14 @@ def run_steps(n_steps, model, serial, pos, vel, omega, radius, inv_mass, inv_ine
     between the two, so checkpoints still resume to the same bytes.
     On TABLE_FULL the state is at a step boundary and untouched: grow the table, call again
     (fused path: drifted, with the rebuild pending; the next call does not drift again).
+    Every ``params[P_RENUM]``-th build first renumbers the flowing particles by height
+    (:func:`renumber`; counted by I_NBUILDS, so a resumed run renumbers at the same steps).
     """
     dt = params[P_DT]
     rot = model != MODEL_NORMAL
     fused = rot and not serial
     half = 0.5 * params[P_SKIN]
+    every = int(params[P_RENUM])
     _set_chunks(n_flow, nl_start, nl_j, x_ref, pos, radius, params, chunk_start)
     if fused and istate[I_DRIFTED] == 0:
         _kick_drift(rot, pos, vel, omega, acc, alpha, n_flow, dt)
@@ -1218,6 +1302,10 @@ def run_steps(n_steps, model, serial, pos, vel, omega, radius, inv_mass, inv_ine
         istate[I_SINCE] += 1
     for s in range(n_steps):
         if istate[I_REBUILD] != 0:
+            if every > 0 and (istate[I_NBUILDS] + 1) % every == 0:
+                renumber(n_flow, model == MODEL_FRICTION, pos, vel, omega, radius, inv_mass, inv_inertia, acc,
+                         alpha, x_ref, disp2, wall_hist, wall_f, wall_t, F, T, ovr, ovk, ids, nl_start, nl_j,
+                         hist, scratch_start, scratch_j, scratch_hist)
             st = rebuild(pos, vel, radius, n_flow, n_total, params, nl_start, nl_j, hist, rev_start, rev_pair,
                          scratch_start, scratch_j, scratch_hist, x_ref, frame, model == MODEL_FRICTION, info)
             if st != OK:

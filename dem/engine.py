@@ -21,7 +21,7 @@ MODEL_CODES = {"normal": K.MODEL_NORMAL, "tangential-dissipation": K.MODEL_TDISS
 
 # names of the arrays that make up the state (saved in checkpoints)
 STATE_ARRAYS = ("pos", "vel", "omega", "acc", "alpha", "x_ref", "frame", "disp2", "wall_hist", "wall_f",
-                "wall_t", "F", "T", "ovr", "ovk")
+                "wall_t", "F", "T", "ovr", "ovk", "ids")
 
 
 class Engine:
@@ -45,11 +45,17 @@ class Engine:
     skin, max_overlap : float
     lost_z : float
         A flowing particle below this height is lost.
+    renumber_every : int
+        Renumber the flowing particles by height at every this many list builds (0: never,
+        the default). The rows then change order: ``ids`` holds each row's particle number
+        (its index in the arrays given), and the state arrays, ``radius`` and ``diameters``
+        are in row order. :meth:`load_state` takes the row order of the state it loads (the
+        constructor's arrays are always in particle order).
     """
 
     def __init__(self, positions, velocities, angular_velocities, diameters, n_flow, *, model, k_n,
                  gamma_n, k_t, gamma_t, mu, dt, box, gravity, wall_z, skin, max_overlap, lost_z,
-                 prime=True, threads=None):
+                 renumber_every=0, prime=True, threads=None):
         self.threads = threads
         self.model = model
         self.model_code = MODEL_CODES[model]
@@ -63,13 +69,12 @@ class Engine:
         self.omega = np.zeros((N, 3))
         self.omega[:] = angular_velocities
         self.omega[self.n_flow:] = 0.0
-        self.diameters = np.array(diameters, dtype=np.float64)
-        self.radius = 0.5 * self.diameters
-        mass = self.diameters ** 3
+        self._diameters_given = np.array(diameters, dtype=np.float64)   # in particle order
+        self.radius = np.zeros(N)
         self.inv_mass = np.zeros(N)
-        self.inv_mass[: self.n_flow] = 1.0 / mass[: self.n_flow]
         self.inv_inertia = np.zeros(N)
-        self.inv_inertia[: self.n_flow] = 10.0 / (mass[: self.n_flow] * self.diameters[: self.n_flow] ** 2)
+        self.ids = np.arange(self.n_flow, dtype=np.int64)   # row -> particle number (renumber_every)
+        self._set_rows_constants()
         L, W = box
         params = np.zeros(K.N_PARAMS)
         params[K.P_DT] = dt
@@ -87,6 +92,7 @@ class Engine:
         params[K.P_MAXOV] = max_overlap
         params[K.P_LOSTZ] = lost_z
         self.params = params
+        self.renumber_every = renumber_every
         nf = self.n_flow
         self.acc = np.zeros((nf, 3))
         self.alpha = np.zeros((nf, 3))
@@ -110,6 +116,15 @@ class Engine:
         if prime:
             self._rebuild(carry=False)
             self._prime()
+
+    def _set_rows_constants(self):
+        """radius, inverse mass and inertia of every row from the given diameters and ``ids``."""
+        d = self._diameters_given[self.order()]
+        nf = self.n_flow
+        self.radius[:] = 0.5 * d
+        mass = d[:nf] ** 3
+        self.inv_mass[:nf] = 1.0 / mass
+        self.inv_inertia[:nf] = 10.0 / (mass * d[:nf] ** 2)
 
     # ------------------------------------------------------------------ table
     def _alloc(self, cap, keep=0):
@@ -175,6 +190,31 @@ class Engine:
             numba.set_num_threads(before)
         self._raise(st)
 
+    # ------------------------------------------------------------------ numbering
+    @property
+    def renumber_every(self) -> int:
+        """List builds between renumberings of the flowing particles by height (0: never)."""
+        return int(self.params[K.P_RENUM])
+
+    @renumber_every.setter
+    def renumber_every(self, n):
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 0:
+            raise ValueError(f"renumber_every = {n!r}: must be an integer >= 0 (0: never)")
+        self.params[K.P_RENUM] = int(n)
+
+    @property
+    def diameters(self) -> np.ndarray:
+        """Diameters in row order (a new array; exact: 2 * (d / 2) == d)."""
+        return 2.0 * self.radius
+
+    def order(self) -> np.ndarray:
+        """Particle number (index in the arrays given to the constructor) of every row (N,)."""
+        return np.concatenate([self.ids, np.arange(self.n_flow, self.n_total, dtype=np.int64)])
+
+    def particle(self, row: int) -> int:
+        """The particle number of ``row`` (for messages)."""
+        return int(self.ids[row]) if 0 <= row < self.n_flow else int(row)
+
     # ------------------------------------------------------------------ stepping
     @property
     def dt(self) -> float:
@@ -218,7 +258,7 @@ class Engine:
                                    self.scratch_hist, self.pf, self.pti, self.ptj, self.touch, self.F, self.T,
                                    self.wall_f, self.wall_t, self.ovr, self.ovk, self.acc, self.alpha,
                                    self.x_ref, self.frame, self.disp2, self.istate, self.info, self.chunk_start,
-                                   self.Fb, self.Tb)
+                                   self.Fb, self.Tb, self.ids)
             left -= done
             if st == K.TABLE_FULL:
                 self._grow(self.info[0])
@@ -233,6 +273,7 @@ class Engine:
         kn = self.params[K.P_KN]
         gn = self.params[K.P_GN]
         m_min = float(np.min(self.diameters[: self.n_flow] ** 3)) if self.n_flow else 1.0
+        # rows are renumbered (renumber_every): messages name particle numbers, as given
         m_red = 0.5 * m_min
         w2 = kn / m_red - (gn / (2 * m_red)) ** 2
         tc = math.pi / math.sqrt(w2) if w2 > 0 else float("inf")
@@ -240,9 +281,10 @@ class Engine:
         # (dt already fine: the contacts are too soft for the speeds of this flow)
         coarse = self.dt > tc / 25
         if st == K.OVERLAP:
-            i, j = int(info[1]), int(info[2])
-            partner = "the wall" if j < 0 else f"particle {j}"
-            speed = float(np.linalg.norm(self.vel[i]))
+            row, j = int(info[1]), int(info[2])
+            i = self.particle(row)
+            partner = "the wall" if j < 0 else f"particle {self.particle(j)}"
+            speed = float(np.linalg.norm(self.vel[row]))
             what = (f"the time step dt = {self.dt:.4g} (t_c / {tc / self.dt:.3g}) is too large for k_n = "
                     f"{kn:.5g} (shortest contact t_c = {tc:.4g}); a safe dt is t_c / 50 = {tc / 50:.4g} "
                     "(time.dt_over_tc <= 0.02)" if coarse else
@@ -263,16 +305,16 @@ class Engine:
                     f"({info[0] / self.dt:.3g} sqrt(g d_s)): raise numerics.skin, or slow the flow "
                     "(box.inclination, contact.mu)")
             raise TimeStepTooLarge(
-                f"at t = {t:.6g} particle {int(info[1])} would move {info[0]:.4g} d_s in one step, more "
+                f"at t = {t:.6g} particle {self.particle(int(info[1]))} would move {info[0]:.4g} d_s in one step, more "
                 f"than half the skin ({0.5 * self.params[K.P_SKIN]:g}; largest overlap now {worst:.3g} of "
                 f"the smaller diameter): {what}")
         if st == K.NONFINITE:
             raise NonFiniteState(
-                f"at t = {t:.6g} particle {int(info[1])} has a non-finite position, velocity or force: "
+                f"at t = {t:.6g} particle {self.particle(int(info[1]))} has a non-finite position, velocity or force: "
                 "the time step is most likely too large (time.dt_over_tc <= 0.02) or the start too dense")
         if st == K.LOST:
             raise ParticleLost(
-                f"at t = {t:.6g} particle {int(info[1])} left through the base (z = {info[2]:.4g} below "
+                f"at t = {t:.6g} particle {self.particle(int(info[1]))} left through the base (z = {info[2]:.4g} below "
                 f"{self.params[K.P_LOSTZ]:g}): the base has holes a particle fits through; keep "
                 "base.wall = true or use a denser base (base.max_misses)")
         raise RuntimeError(f"DEM kernel returned unknown status {st}")
@@ -326,7 +368,11 @@ class Engine:
             if n == "frame" and n not in d:   # older checkpoints: the plain test until the next build
                 self.frame[:] = 0.0
                 continue
+            if n == "ids" and n not in d:     # older checkpoints: never renumbered
+                self.ids[:] = np.arange(self.n_flow)
+                continue
             getattr(self, n)[...] = d[n]
+        self._set_rows_constants()
         # checkpoints from before I_DRIFTED hold 4 entries (it is 0 at every call end), from
         # before I_SINCE 5 (0 with a zero frame: the plain test, which does not use it)
         self.istate[:] = 0

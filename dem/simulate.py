@@ -39,6 +39,13 @@ def set_threads(threads):
     return numba.get_num_threads()
 
 
+#: List builds between renumberings of a scene's flowing particles by height (docs/dem.md, "Long
+#: runs lose the bottom-up numbering"): the flow mixes them vertically, and with rows unrelated
+#: to height the two threads' chunks share ~40% of the pairs. A renumbering costs about a list
+#: build; every 16th keeps the numbering close to sorted at a cost below 0.5%.
+RENUMBER_EVERY = 16
+
+
 def _engine_for_scene(scene: Scene, parts: ParticleSet, prime=True, threads=None) -> Engine:
     c = scene.contact
     n = len(parts.diameters)
@@ -47,8 +54,8 @@ def _engine_for_scene(scene: Scene, parts: ParticleSet, prime=True, threads=None
                   dt=scene.dt, box=(scene.box.length, scene.box.width), gravity=scene.box.gravity,
                   wall_z=scene.base.wall_z if scene.base.wall else None, skin=scene.numerics.skin,
                   max_overlap=scene.numerics.max_overlap,
-                  lost_z=(scene.base.wall_z - 1.0) if scene.base.wall else -2.0, prime=prime,
-                  threads=threads)
+                  lost_z=(scene.base.wall_z - 1.0) if scene.base.wall else -2.0,
+                  renumber_every=RENUMBER_EVERY, prime=prime, threads=threads)
 
 
 #: Coarser than this dt / t_c a Simulation warns: between here and the instability a chute runs
@@ -71,8 +78,14 @@ class Simulation:
     time : float
         Simulated time [sqrt(d_s/g)] = step_count * dt.
     positions, velocities, angular_velocities : ndarray (N, 3)
-        The live state arrays (flowing particles first, then the base).
+        The live state arrays (flowing particles first, then the base), in row order: the
+        flowing particles are renumbered by height every ``RENUMBER_EVERY`` list builds, so a
+        row holds different particles over a run (``ids`` says which).
     diameters, species : ndarray (N,)
+        In the same row order (new arrays).
+    ids : ndarray (N,)
+        The particle number (index in :func:`dem.build`'s order) of every row. Snapshots and
+        checkpoints are written in particle order, so a particle keeps its index in them.
     """
 
     def __init__(self, scene: Scene, *, threads=None, _parts=None, _prime=True):
@@ -89,12 +102,22 @@ class Simulation:
                 "with the as-run law and 0.48 with the caption law, and just below that it runs "
                 "without an error but up to 83% faster (docs/extremes.md)", stacklevel=2)
         self.scene = scene
-        self.parts = build(scene) if _parts is None else _parts
-        self.species = self.parts.species
-        self.diameters = self.parts.diameters
+        self.parts = build(scene) if _parts is None else _parts   # in particle order
         self.engine = _engine_for_scene(scene, self.parts, prime=_prime, threads=threads)
 
     # state views
+    @property
+    def ids(self) -> np.ndarray:
+        return self.engine.order()
+
+    @property
+    def species(self) -> np.ndarray:
+        return self.parts.species[self.engine.order()]
+
+    @property
+    def diameters(self) -> np.ndarray:
+        return self.engine.diameters
+
     @property
     def positions(self):
         return self.engine.pos
@@ -130,13 +153,22 @@ class Simulation:
         self.engine.step(int(n))
 
     def snapshot(self) -> Snapshot:
-        """The current state as a :class:`dem.Snapshot` (positions wrapped into the box)."""
+        """The current state as a :class:`dem.Snapshot` (positions wrapped into the box), in
+        particle order (as :func:`dem.build` numbered them), whatever the rows' order."""
         e = self.engine
+        ids = e.order()
         ci, cj, cf, cb = e.contacts()
+        ci = ids[ci]
+        cj = np.where(cj >= 0, ids[np.maximum(cj, 0)], cj)
+        turn = (cj >= 0) & (cj < ci)   # each pair once with i < j by particle number (j = -1: the wall)
+        ci, cj = np.where(turn, cj, ci), np.where(turn, ci, cj)
+        cf = np.where(turn[:, None], -cf, cf)
+        cb = np.where(turn[:, None], -cb, cb)
         s = self.scene
-        return Snapshot(t=self.time, step=self.step_count, positions=e.wrapped_positions(),
-                        velocities=e.vel.copy(), angular_velocities=e.omega.copy(),
-                        diameters=self.diameters.copy(), species=self.species.copy(),
+        return Snapshot(t=self.time, step=self.step_count, positions=_in_particle_order(e.wrapped_positions(), ids),
+                        velocities=_in_particle_order(e.vel, ids),
+                        angular_velocities=_in_particle_order(e.omega, ids),
+                        diameters=self.parts.diameters.copy(), species=self.parts.species.copy(),
                         box_length=s.box.length, box_width=s.box.width, inclination=s.box.inclination,
                         wall_z=s.base.wall_z if s.base.wall else float("nan"),
                         contact_i=ci, contact_j=cj, contact_force=cf, contact_branch=cb)
@@ -149,8 +181,9 @@ class Simulation:
         def w(f):
             f.attrs["format"] = _CHECKPOINT_FORMAT
             f.attrs["scene"] = self.scene.to_toml_string()
-            f.create_dataset("diameters", data=self.diameters)
-            f.create_dataset("species", data=self.species)
+            # in particle order; the state arrays in row order, with their row -> particle "ids"
+            f.create_dataset("diameters", data=self.parts.diameters)
+            f.create_dataset("species", data=self.parts.species)
             for k, v in state.items():
                 f.create_dataset(k, data=v)
 
@@ -168,13 +201,22 @@ class Simulation:
             d = {k: f[k][()] for k in f.keys()}
         scene = stored if scene is None else scene
         species = d["species"]
-        parts = ParticleSet(positions=d["pos"], diameters=d["diameters"], species=species,
-                            n_flow=int(np.sum(species != SPECIES_BASE)))
+        n_flow = int(np.sum(species != SPECIES_BASE))
+        ids = np.concatenate([d.get("ids", np.arange(n_flow)), np.arange(n_flow, len(species))])
+        parts = ParticleSet(positions=_in_particle_order(d["pos"], ids), diameters=d["diameters"],
+                            species=species, n_flow=n_flow)
         sim = cls(scene, threads=threads, _parts=parts, _prime=False)
-        sim.engine.load_state(d)
+        sim.engine.load_state(d)   # the state in row order, with its ids
         sim.engine.vel[...] = d["vel"]
         sim.engine.omega[...] = d["omega"]
         return sim
+
+
+def _in_particle_order(rows, ids):
+    """A copy of the row-ordered array ``rows`` with particle ``ids[r]``'s entry at its number."""
+    out = np.empty_like(rows)
+    out[ids] = rows
+    return out
 
 
 # ----------------------------------------------------------------------------- run directory

@@ -8,4 +8,4 @@ by an older engine are then run again instead of being silently reused. Changes 
 every trajectory bit-identical (speed, I/O, messages) need no bump.
 """
 
-ENGINE_VERSION = "2026.12.12-4"   # -4: new list row order, shear-frame rebuild test; -3: bottom-up numbering
+ENGINE_VERSION = "2026.12.18-5"   # -5: flowing particles renumbered by height every 16th list build; -4: new list row order, shear-frame rebuild test; -3: bottom-up numbering

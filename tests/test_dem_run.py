@@ -85,7 +85,8 @@ def test_same_seed_and_thread_count_give_the_same_bytes(model):
     for threads in (1, 2, 1, 2):
         sim = dem.Simulation(scene, threads=threads)
         sim.step(400)
-        got = (sim.positions.tobytes(), sim.velocities.tobytes(), sim.angular_velocities.tobytes())
+        snap = sim.snapshot()   # in particle order (threaded rotating paths renumber after the drift)
+        got = (snap.positions.tobytes(), snap.velocities.tobytes(), snap.angular_velocities.tobytes())
         assert runs.setdefault(threads, got) == got
         last = sim
     one = np.frombuffer(runs[1][0]).reshape(-1, 3)
@@ -225,10 +226,11 @@ def test_threaded_step_is_the_serial_step_up_to_round_off():
     a.step(2000)
     b.step(2000)
     L, W = scene.box.length, scene.box.width
-    d = a.engine.wrapped_positions() - b.engine.wrapped_positions()
+    sa, sb = a.snapshot(), b.snapshot()      # in particle order: the two renumber at other steps
+    d = sa.positions - sb.positions
     d[:, 0] -= L * np.round(d[:, 0] / L)
     d[:, 1] -= W * np.round(d[:, 1] / W)
     assert np.abs(d).max() < 1e-9
-    assert np.abs(a.velocities - b.velocities).max() < 1e-9
+    assert np.abs(sa.velocities - sb.velocities).max() < 1e-9
     assert b.engine.istate[2] > builds + 5         # the list was rebuilt on the way
     assert b.engine.chunk_start[3] >= 0            # the lower chunk buffered terms for rows above it
