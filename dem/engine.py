@@ -273,13 +273,13 @@ class Engine:
         kn = self.params[K.P_KN]
         gn = self.params[K.P_GN]
         m_min = float(np.min(self.diameters[: self.n_flow] ** 3)) if self.n_flow else 1.0
-        # rows are renumbered (renumber_every): messages name particle numbers, as given
         m_red = 0.5 * m_min
         w2 = kn / m_red - (gn / (2 * m_red)) ** 2
         tc = math.pi / math.sqrt(w2) if w2 > 0 else float("inf")
         # what to change: dt when it is coarse for the contact law; otherwise the impact itself
         # (dt already fine: the contacts are too soft for the speeds of this flow)
         coarse = self.dt > tc / 25
+        # info holds rows; the messages name particle numbers (self.particle), as the user gave them
         if st == K.OVERLAP:
             row, j = int(info[1]), int(info[2])
             i = self.particle(row)

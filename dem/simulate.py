@@ -41,8 +41,9 @@ def set_threads(threads):
 
 #: List builds between renumberings of a scene's flowing particles by height (docs/dem.md, "Long
 #: runs lose the bottom-up numbering"): the flow mixes them vertically, and with rows unrelated
-#: to height the two threads' chunks share ~40% of the pairs. A renumbering costs about a list
-#: build; every 16th keeps the numbering close to sorted at a cost below 0.5%.
+#: to height the two threads' chunks share 40-50% of the pairs (3% sorted). A renumbering costs
+#: about half a list build (3.5 ms against 6.3 ms for 8757 flowing particles, one thread), so at
+#: every 16th build (every ~700 steps in the 83.3 x 5 box) it is ~0.5% of the run.
 RENUMBER_EVERY = 16
 
 
