@@ -286,6 +286,9 @@ def _base_reduced():
         # 2.40 at 8000, still rising 3% from 6000 (the 10 d_s box: 2.73-2.93): carried on
         Setting("candidate", "depth22-dt10-box83-1.1-long", {**DEEP_BOX83, "time.t_end": 12000.0}, ratios=(1.1,),
                 extends="candidate-depth22-dt10-box83-1.1"),
+        # 2.52 at 12000 (the 10 d_s box +8-16%): is the 20 d_s box (within 1.5% of the paper's at
+        # 1.5 and 2.0) within 10% at 1.1 too? 2102 flowing, run with --threads 2
+        Setting("candidate", "depth22-dt10-box20-1.1", {**DEEP_BOX20, "time.t_end": 12000.0}, ratios=(1.1,)),
         Setting("width", "0.25", analysis={"width": 0.25}, dem=False),
         Setting("width", "1.0", analysis={"width": 1.0}, dem=False),
         Setting("window", "50", analysis={"window_length": 50.0}, dem=False),

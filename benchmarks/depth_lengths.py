@@ -46,6 +46,7 @@ GROUPS = {
     "deep 5 x 5 box, dt t_c/10": "reduced/candidate-depth22-dt10-box5-seed*",
     "deep 40 x 5 box, dt t_c/10": "reduced/candidate-depth22-dt10-box40*",
     "deep 20 x 5 box, dt t_c/10": "reduced/candidate-depth22-dt10-box20-seed*",
+    "deep 1.1, 20 x 5 box, dt t_c/10": "reduced/candidate-depth22-dt10-box20-1.1",
     "deep 83.3 x 5 box, dt t_c/10": ("reduced/candidate-depth22-dt10-box83", "reduced/candidate-depth22-dt10-box83-seed*"),
     "deep 1.1, 83.3 x 5 box, dt t_c/10": ("reduced/candidate-depth22-dt10-box83-1.1",
                                           "reduced/candidate-depth22-dt10-box83-1.1-long"),
