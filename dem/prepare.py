@@ -190,6 +190,59 @@ def _near_base(sim, scene, margin=0.05):
     return near
 
 
+def _correct_until_steady(sim, scene, max_time, window, steady_tol, every, layer, correct_positions,
+                          exclude_base, min_time, progress):
+    """prepare_mixed's loop: step, correct, test the bulk flow window by window.
+    Returns (steady, history lists, number of corrections)."""
+    nf = sim.n_flow
+    d = np.asarray(sim.diameters[:nf], dtype=float)
+    mass = d ** 3
+    small = np.asarray(sim.species[:nf]) == SPECIES_SMALL
+    large = np.asarray(sim.species[:nf]) == SPECIES_LARGE
+    steps_per_window = max(every, int(round(window / sim.dt / every)) * every)
+    hist = {"t": [], "u": [], "com_small": [], "com_large": [], "max_shift": []}
+    z_prev = np.array(sim.positions[:nf, 2], dtype=float)
+    near_base = _near_base(sim, scene) if exclude_base else None
+    corrections, calm = 0, 0
+    steady = False
+    while True:
+        u_sum, n_u, max_shift = 0.0, 0, 0.0
+        for _ in range(steps_per_window // every):
+            sim.step(every)
+            v = sim.velocities
+            pos = sim.positions
+            z = pos[:nf, 2]
+            free = ~near_base(pos[:nf]) if near_base is not None else np.ones(nf, bool)
+            zf, sf, mf = z[free], small[free], mass[free]
+            v[:nf, 2][free] = suppress_segregation(zf, v[:nf, 2][free], mf, sf, layer)
+            if correct_positions:
+                znew = suppress_displacement(zf, z_prev[free], mf, sf, layer)
+                max_shift = max(max_shift, float(np.max(np.abs(znew - zf))))
+                pos[np.flatnonzero(free), 2] = znew
+            z_prev = np.array(pos[:nf, 2], dtype=float)
+            corrections += 1
+            u_sum += float(np.average(v[:nf, 0], weights=mass))
+            n_u += 1
+        z = sim.positions[:nf, 2]
+        hist["t"].append(sim.time)
+        hist["u"].append(u_sum / n_u)
+        hist["com_small"].append(float(np.average(z[small], weights=mass[small])))
+        hist["com_large"].append(float(np.average(z[large], weights=mass[large])) if large.any() else math.nan)
+        hist["max_shift"].append(max_shift)
+        if progress:
+            print(f"prepare: t = {sim.time:8.2f}  u = {hist['u'][-1]:8.4f}  com gap = "
+                  f"{hist['com_large'][-1] - hist['com_small'][-1]:+.3f}", flush=True)
+        if len(hist["u"]) >= 2:
+            u0, u1 = hist["u"][-2], hist["u"][-1]
+            calm = calm + 1 if abs(u1 - u0) <= steady_tol * max(abs(u1), 1e-12) else 0
+        if calm >= 2 and sim.time >= min_time:
+            steady = True
+            break
+        if sim.time + window > max_time + 1e-9:
+            break
+    return steady, hist, corrections
+
+
 def prepare_mixed(scene, *, max_time=300.0, window=10.0, steady_tol=0.02, every=10, layer=1.0,
                   correct_positions=True, exclude_base=True, min_time=None, threads=None,
                   progress=False,
@@ -259,52 +312,8 @@ def prepare_mixed(scene, *, max_time=300.0, window=10.0, steady_tol=0.02, every=
     keep = sim.engine.renumber_every
     sim.engine.renumber_every = 0
     try:
-        nf = sim.n_flow
-        d = np.asarray(sim.diameters[:nf], dtype=float)
-        mass = d ** 3
-        small = np.asarray(sim.species[:nf]) == SPECIES_SMALL
-        large = np.asarray(sim.species[:nf]) == SPECIES_LARGE
-        steps_per_window = max(every, int(round(window / sim.dt / every)) * every)
-        hist = {"t": [], "u": [], "com_small": [], "com_large": [], "max_shift": []}
-        z_prev = np.array(sim.positions[:nf, 2], dtype=float)
-        near_base = _near_base(sim, scene) if exclude_base else None
-        corrections, calm = 0, 0
-        steady = False
-        while True:
-            u_sum, n_u, max_shift = 0.0, 0, 0.0
-            for _ in range(steps_per_window // every):
-                sim.step(every)
-                v = sim.velocities
-                pos = sim.positions
-                z = pos[:nf, 2]
-                free = ~near_base(pos[:nf]) if near_base is not None else np.ones(nf, bool)
-                zf, sf, mf = z[free], small[free], mass[free]
-                v[:nf, 2][free] = suppress_segregation(zf, v[:nf, 2][free], mf, sf, layer)
-                if correct_positions:
-                    znew = suppress_displacement(zf, z_prev[free], mf, sf, layer)
-                    max_shift = max(max_shift, float(np.max(np.abs(znew - zf))))
-                    pos[np.flatnonzero(free), 2] = znew
-                z_prev = np.array(pos[:nf, 2], dtype=float)
-                corrections += 1
-                u_sum += float(np.average(v[:nf, 0], weights=mass))
-                n_u += 1
-            z = sim.positions[:nf, 2]
-            hist["t"].append(sim.time)
-            hist["u"].append(u_sum / n_u)
-            hist["com_small"].append(float(np.average(z[small], weights=mass[small])))
-            hist["com_large"].append(float(np.average(z[large], weights=mass[large])) if large.any() else math.nan)
-            hist["max_shift"].append(max_shift)
-            if progress:
-                print(f"prepare: t = {sim.time:8.2f}  u = {hist['u'][-1]:8.4f}  com gap = "
-                      f"{hist['com_large'][-1] - hist['com_small'][-1]:+.3f}", flush=True)
-            if len(hist["u"]) >= 2:
-                u0, u1 = hist["u"][-2], hist["u"][-1]
-                calm = calm + 1 if abs(u1 - u0) <= steady_tol * max(abs(u1), 1e-12) else 0
-            if calm >= 2 and sim.time >= min_time:
-                steady = True
-                break
-            if sim.time + window > max_time + 1e-9:
-                break
+        steady, hist, corrections = _correct_until_steady(sim, scene, max_time, window, steady_tol, every, layer,
+                                                          correct_positions, exclude_base, min_time, progress)
     finally:
         sim.engine.renumber_every = keep
     return PreparedStart(simulation=sim, t_release=sim.time, steady=steady,
