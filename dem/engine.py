@@ -330,18 +330,19 @@ class Engine:
         return p
 
     def contacts(self):
-        """(i, j, force on i from j, r_i - r_j) of the touching pairs; the wall is j = -1."""
+        """(i, j, force on i from j, r_i - r_j) of the touching pairs, by row (``ids`` gives the
+        particle numbers); the wall is j = -1."""
         return K.contact_list(self.pos, self.radius, self.n_flow, self.params, self.nl_start, self.nl_j,
                               self.pf, self.wall_f)
 
     def pair_history(self):
-        """(i, j, delta_t) of every pair in the neighbour list (friction model), for tests."""
+        """(i, j, delta_t) of every pair in the neighbour list by row (friction model), for tests."""
         m = int(self.nl_start[self.n_flow])
         i = np.repeat(np.arange(self.n_flow), np.diff(self.nl_start))
         return i, self.nl_j[:m].copy(), self.hist[:m].copy() if self.model_code == K.MODEL_FRICTION else np.zeros((m, 3))
 
     def neighbour_pairs(self):
-        """(i, j) of the current neighbour list."""
+        """(i, j) rows of the current neighbour list."""
         m = int(self.nl_start[self.n_flow])
         i = np.repeat(np.arange(self.n_flow), np.diff(self.nl_start))
         return i, self.nl_j[:m].copy()
