@@ -102,11 +102,8 @@ def engine_order(types, x, numbering="height"):
 def engine_from_state(types, diam, x, v, w, box_si, threads, scene, numbering="height"):
     """A dem Engine on the LAMMPS state (SI -> d_s, sqrt(d_s/g) units), renumbering by height
     as a scene's run does (dem.simulate.RENUMBER_EVERY)."""
-    import sys
-
     from dem.engine import Engine
-
-    every = sys.modules["dem.simulate"].RENUMBER_EVERY
+    from dem.simulate import RENUMBER_EVERY
 
     tv = np.sqrt(D_S / G)
     flow = types != 3
@@ -120,7 +117,8 @@ def engine_from_state(types, diam, x, v, w, box_si, threads, scene, numbering="h
     return Engine(pos, v[order] * tv / D_S, w[order] * tv, diam[order] / D_S, int(flow.sum()),
                   model=c.model, k_n=c.k_n, gamma_n=c.gamma_n, k_t=c.k_t, gamma_t=c.gamma_t, mu=c.mu,
                   dt=scene.dt, box=(L, W), gravity=scene.box.gravity, wall_z=-0.25, skin=scene.numerics.skin,
-                  max_overlap=scene.numerics.max_overlap, lost_z=-1.25, renumber_every=every, threads=threads)
+                  max_overlap=scene.numerics.max_overlap, lost_z=-1.25, renumber_every=RENUMBER_EVERY,
+                  threads=threads)
 
 
 def run_lammps(lmp, peers, workdir, datafile, scene_prefix, nsteps, np_ranks=1):
