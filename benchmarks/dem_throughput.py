@@ -210,13 +210,14 @@ def main(argv=None):
         t0 = time.perf_counter()
         e.step(a.settle)
         print(f"settled {a.settle} steps with our DEM in {time.perf_counter() - t0:.1f} s", flush=True)
-        inv = np.argsort(engine_order(types, x))
+        # row -> particle of the data file: the constructor's order, then the engine's renumbering
+        particle = engine_order(types, x)[e.order()]
         tv = math.sqrt(D_S / G)
-        pos = e.wrapped_positions()[inv] * D_S
-        pos[:, 0] += box["x"][0]
-        pos[:, 1] += box["y"][0]
-        x, v, w = pos, e.vel[inv] * D_S / tv, e.omega[inv] / tv
-        box = dict(box, z=(box["z"][0], max(box["z"][1], float(pos[:, 2].max()) + 2 * D_S)))
+        x, v, w = np.empty_like(x), np.empty_like(v), np.empty_like(w)
+        x[particle] = e.wrapped_positions() * D_S + [box["x"][0], box["y"][0], 0.0]
+        v[particle] = e.vel * D_S / tv
+        w[particle] = e.omega / tv
+        box = dict(box, z=(box["z"][0], max(box["z"][1], float(x[:, 2].max()) + 2 * D_S)))
     state = work / "state.data"
     write_lammps_data(state, types, diam, x, v, w, box)
     if a.save_state:
