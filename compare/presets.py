@@ -243,6 +243,20 @@ def _paper_depth():
         t_end_by_ratio=PAPER_DEPTH_T_END, snapshot_times=(5.0, 50.0, 1000.0), provisional=False)
 
 
+def _paper_depth_box20():
+    # paper-depth in a 20 x 5 d_s box (1200 small particles, the same depth): the box of the
+    # trade study's runs that read within 1.5% (ratios 1.5, 2.0, two realisations each) and
+    # +5% (1.1, one) of the paper's 83.3 x 5 box at that depth, where the 10 d_s box reads
+    # +8-9% and +8-16% (docs/trade.md, "Not done"). Twice paper-depth's particles, the same
+    # run lengths.
+    d = _paper_depth()
+    base = d.base.replace(particles={"n_small": 1200}, box={"length": 20.0})
+    return d.replace(name="paper-depth-box20", base=base, summary=(
+        "paper-depth-box20 (docs/trade.md): paper-depth's chute (caption law at t_c 0.02, dt = t_c/10, "
+        "mixed start, list skin 0.5) in a 20 x 5 d_s box, 1200 small particles (~22 d_s deep), run "
+        "lengths t = 3000 (ratio 2) to 8000 (1.1)"))
+
+
 def _paper():
     import dem
 
@@ -266,7 +280,8 @@ def _paper_as_run():
         snapshot_times=(1.0, 5.0, 60.0), t_end_by_ratio=PAPER_DEPTH_T_END)
 
 
-_FACTORIES = {"quick": _quick, "paper-depth": _paper_depth, "paper": _paper, "paper-as-run": _paper_as_run}
+_FACTORIES = {"quick": _quick, "paper-depth": _paper_depth, "paper-depth-box20": _paper_depth_box20,
+              "paper": _paper, "paper-as-run": _paper_as_run}
 PRESETS = tuple(_FACTORIES)
 
 
@@ -276,7 +291,8 @@ def preset_names() -> tuple:
 
 
 def get_preset(name) -> Preset:
-    """The preset called ``name`` (``quick``, ``paper-depth``, ``paper``, ``paper-as-run``); a Preset is
+    """The preset called ``name`` (``quick``, ``paper-depth``, ``paper-depth-box20``, ``paper``,
+    ``paper-as-run``); a Preset is
     returned as is."""
     if isinstance(name, Preset):
         return name
