@@ -281,6 +281,11 @@ def main(argv=None):
         print(f"  speedup on 2 threads (median): segcal {ratio('segcal 2', 'segcal 1'):.2f}   (target >= 1.8); "
               f"LAMMPS on 2 MPI ranks {ratio('LAMMPS 2', 'LAMMPS 1'):.2f}; "
               f"a trivially parallel loop {np.median(ideal):.2f} (what the machine gives)")
+        # the host's own two-core speedup varies from run to run (1.2-2.0x seen): the DEM's against
+        # what the host gave in the same repetition (noisy too: they are timed seconds apart)
+        share = [s2 / s1 / c for s1, s2, c in zip(res["segcal 1"], res["segcal 2"], ideal)]
+        print(f"  segcal's 2-thread speedup / the trivially parallel loop's, median: {np.median(share):.2f} "
+              f"({', '.join(f'{x:.2f}' for x in share)}; 1.8x on a machine that gives 2.0x is 0.90)")
         print(f"  segcal 2 threads / LAMMPS 2 ranks: {ratio('segcal 2', 'LAMMPS 2'):.2f} wall-clock")
         print(f"  2-thread work efficiency (1-thread CPU time / 2-thread CPU time): "
               f"{ratio('segcal 2', 'segcal 1', cpu):.2f}")

@@ -60,6 +60,7 @@ GROUPS = {
     "paper-depth set, engine -3": "../paper-depth",
     "paper-depth set, engine -4": "../paper-depth-e4",
     "paper-depth set at dt t_c/5": "../paper-depth-dt5",
+    "paper-depth-box20 set": "../paper-depth-box20",
 }
 
 

@@ -15,6 +15,10 @@ ratios each figure shows).
   cent of the paper's at 1.5 and 2.0 (docs/trade.md; its 10 d_s box reads 7-9% above the
   paper's 83.3 d_s box there, 8-16% at 1.1), 34 minutes end to end on 2 cores
   (measured; two complete realisations in docs/reproduce.md: P_max within 2%, k within 7% of the paper's).
+- ``paper-depth-box20``: ``paper-depth`` in a 20 x 5 d_s box (1200 small particles): 67
+  minutes end to end on 2 cores, all ten ratios steady, P_s within 3-7% of the paper's 83.3 d_s
+  box at 1.1, 1.5 and 2.0 (where that box was run) and ~6% below ``paper-depth``'s
+  (docs/reproduce.md).
 - ``paper``: the paper's chute with the contact law of its Table 1 caption (r_c 0.6,
   t_c 0.005, mu 0.5), see DESIGN.md.
 - ``paper-as-run``: the paper's chute with the contact law its authors' driver ran
@@ -248,7 +252,7 @@ def _paper_depth_box20():
     # trade study's runs that read within 1.5% (ratios 1.5, 2.0, two realisations each) and
     # +5% (1.1, one) of the paper's 83.3 x 5 box at that depth, where the 10 d_s box reads
     # +8-9% and +8-16% (docs/trade.md, "Not done"). Twice paper-depth's particles, the same
-    # run lengths.
+    # run lengths: all ten steady by them in the one complete set (docs/reproduce.md).
     d = _paper_depth()
     base = d.base.replace(particles={"n_small": 1200}, box={"length": 20.0})
     return d.replace(name="paper-depth-box20", base=base, summary=(

@@ -214,8 +214,13 @@ def test_presets():
     assert not deep.provisional and deep.base.particles.n_small == 600 and deep.base.box == q.base.box
     assert deep.base.contact == q.base.contact and deep.base.time.dt_over_tc == 0.1
     assert deep.scene(2.0).time.t_end == 3000.0 and deep.scene(1.1).time.t_end == 8000.0
-    for name in ("paper", "paper-as-run"):
+    for name in ("paper", "paper-as-run", "paper-depth-box20"):
         assert get_preset(name).t_end_by_ratio == deep.t_end_by_ratio
+    # the same chute and depth in a box twice as long (docs/trade.md)
+    box20 = get_preset("paper-depth-box20")
+    assert box20.base.box.length == 20.0 and box20.base.box.width == deep.base.box.width
+    assert box20.base.particles.n_small == 2 * deep.base.particles.n_small
+    assert box20.base.replace(box={"length": 10.0}, particles={"n_small": 600}) == deep.base
     from compare.cli import PRESETS as CLI_PRESETS
     assert CLI_PRESETS == preset_names()   # the command's choices are the presets
     with pytest.raises(ValueError, match="preset = 'fast'"):
