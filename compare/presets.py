@@ -296,8 +296,7 @@ def preset_names() -> tuple:
 
 def get_preset(name) -> Preset:
     """The preset called ``name`` (``quick``, ``paper-depth``, ``paper-depth-box20``, ``paper``,
-    ``paper-as-run``); a Preset is
-    returned as is."""
+    ``paper-as-run``); a Preset is returned as is."""
     if isinstance(name, Preset):
         return name
     key = str(name).replace("_", "-")
