@@ -256,9 +256,10 @@ def _paper_depth_box20():
     d = _paper_depth()
     base = d.base.replace(particles={"n_small": 1200}, box={"length": 20.0})
     return d.replace(name="paper-depth-box20", base=base, summary=(
-        "paper-depth-box20 (docs/trade.md): paper-depth's chute (caption law at t_c 0.02, dt = t_c/10, "
-        "mixed start, list skin 0.5) in a 20 x 5 d_s box, 1200 small particles (~22 d_s deep), run "
-        "lengths t = 3000 (ratio 2) to 8000 (1.1)"))
+        "paper-depth-box20 (measured in docs/reproduce.md, chosen in docs/trade.md): paper-depth's "
+        "chute (caption law at t_c 0.02, dt = t_c/10, mixed start, list skin 0.5) in a 20 x 5 d_s box, "
+        "1200 small particles (~22 d_s deep), run lengths t = 3000 (ratio 2) to 8000 (1.1); ~67 min "
+        "on 2 cores"))
 
 
 def _paper():
