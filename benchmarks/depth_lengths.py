@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import glob
+import itertools
 import os
 import sys
 from pathlib import Path
@@ -34,7 +35,7 @@ ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
 PAPER_FIT = (7.35, 5.21)   # the paper's P_max and k of eq. (13), for reference
 #: the table's columns by default (a subset of CUTS)
 TABLE_CUTS = (1000.0, 1500.0, 2000.0, 2500.0, 3000.0, 4000.0, 6000.0, 8000.0)
-CUTS = (250.0, 500.0, 750.0, 1000.0, 1250.0, 1500.0, 2000.0, 2500.0, 3000.0, 3500.0, 4000.0, 6000.0, 8000.0,
+CUTS = (250.0, 500.0, 750.0, 1000.0, 1250.0, 1500.0, 2000.0, 2500.0, 3000.0, 3500.0, 4000.0, 5000.0, 6000.0, 8000.0,
         10000.0, 12000.0, 16000.0)
 
 #: run groups: label -> glob (or globs) of settings under OUT/reduced (or OUT/paper for the paper preset)
@@ -61,6 +62,8 @@ GROUPS = {
     "paper-depth set, engine -4": "../paper-depth-e4",
     "paper-depth set at dt t_c/5": "../paper-depth-dt5",
     "paper-depth-box20 set": "../paper-depth-box20",
+    # quick's half-depth chute carried past its old run lengths (2026-12-22, seeds 0 and 1)
+    "quick chute, long runs": "../quick-long",
 }
 
 
@@ -169,9 +172,9 @@ def plots(rows, series, img_dir: Path, tag=""):
     from compare.fit import saturation_curve
 
     ratios = sorted({s["ratio"] for s in series})
-    colours = dict(zip(GROUPS, ("k", "tab:blue", "tab:blue", "tab:green", "tab:orange", "tab:purple", "gold",
+    colours = dict(zip(GROUPS, itertools.cycle(("k", "tab:blue", "tab:blue", "tab:green", "tab:orange", "tab:purple", "gold",
                                 "tab:cyan", "tab:pink", "tab:olive", "tab:olive", "navy", "navy", "tab:red", "tab:brown",
-                                "tab:gray", "tab:gray", "tab:red")))
+                                "tab:gray", "tab:gray", "tab:red", "tab:purple"))))
     fig, axes = _grid(plt, len(ratios))
     for ax, ratio in zip(axes, ratios):
         seen = set()
@@ -246,6 +249,7 @@ def main(argv=None):
     frame = pd.DataFrame(rows)
     csv = out / "reduced" / (f"depth_lengths{tag}.csv" if args.peclet_tolerance is None
                              else f"depth_lengths{tag}_ptol.csv")
+    csv.parent.mkdir(parents=True, exist_ok=True)
     frame.to_csv(csv.with_suffix(".tmp"), index=False)
     os.replace(csv.with_suffix(".tmp"), csv)
     print(table(rows, tuple(args.cuts)))

@@ -280,7 +280,7 @@ def _add_reproduce(sub):
         ),
     )
     p.add_argument("--preset", default="quick", choices=PRESETS,
-                   help="quick (default, half the paper's depth; 2-4 min on 2 cores), paper-depth (the paper's "
+                   help="quick (default, half the paper's depth; ~7 min on 2 cores), paper-depth (the paper's "
                         "depth in a 10 d_s box, ~34 min), paper-depth-box20 (the same in a 20 d_s box, closer to "
                         "the paper's box, ~67 min), paper, paper-as-run; docs/reproduce.md")
     p.add_argument("--out", default="reproduce", help="output directory (default ./reproduce)")

@@ -7,9 +7,10 @@ ratios each figure shows).
 
 - ``quick`` (the default, the README's main job): a small, short, softer version of the
   paper's chute (its caption's contact law at t_c 0.02, a 10 x 5 d_s box, half its depth,
-  dt = t_c/10), chosen by issue 7's trade study (docs/trade.md) to run the whole figure set
-  on a 2-core machine in under 15 minutes (measured: 2 min 4 s with engine 2026.12.12-4,
-  3 min 52 s before; docs/reproduce.md).
+  dt = t_c/10), chosen by issue 7's trade study (docs/trade.md), with run lengths
+  (``QUICK_T_END``: t = 1000 at ratios 1.7-2.0 to 4000 at 1.1) measured on two realisations
+  carried to t = 1500-5000 so that every ratio reaches its steady state; the whole figure set
+  on a 2-core machine well inside 15 minutes (docs/reproduce.md).
 - ``paper-depth``: quick's chute at the paper's depth (600 small particles, ~22 d_s) with the
   run lengths that depth needs (t = 3000 at ratio 2 to 8000 at 1.1): P_s within a few per
   cent of the paper's at 1.5 and 2.0 (docs/trade.md; its 10 d_s box reads 7-9% above the
@@ -28,9 +29,9 @@ ratios each figure shows).
 reduced chute (this scene at dt = t_c/50, four realisations), not the literal ``paper``
 preset. Measured since: at the paper's depth and run long enough (t = 2500), the same chute
 gives P_s 27% lower at ratio 2 (7.07 against 9.70) and 11% lower at 1.5, close to the
-paper's own values, so quick's P_s are those of a half-depth flow, 13-32% above the paper's
-depth; ``paper-depth`` is the setting that matches the paper, at ~17x quick's cost
-(34 against 2 minutes).
+paper's own values, so quick's P_s are those of a half-depth flow: with its measured run
+lengths 9-56% above ``paper-depth-box20``'s (docs/reproduce.md); ``paper-depth`` and
+``paper-depth-box20`` are the settings that match the paper, at ~5x and ~10x quick's cost.
 The run lengths (``PAPER_DEPTH_T_END``) are measured at every ratio in ``paper-depth``'s chute
 (two complete sets and single long runs); ``paper`` and ``paper-as-run`` use them in the
 paper's own box and contact laws, where they are not measured (PROVISIONAL: their
@@ -178,24 +179,32 @@ def run_name(size_ratio: float) -> str:
 
 
 # ----------------------------------------------------------------------------- the presets
+#: quick's run lengths by size ratio (t_end; time.t_end = 1000 at the other ratios), measured
+#: on two realisations of its chute carried to t = 1500-5000 (docs/trade.md, "quick's run
+#: lengths"): at each ratio both runs are steady by these lengths and their P_s within ~7%
+#: of the longest cut's. The earlier 500 (1000 at 1.1, 1.2) left 1.1-1.3 and sometimes 1.4,
+#: 1.5 not steady, and read 5-15% low at 1.7-2.0, where the steady test passed on a creep.
+QUICK_T_END = {1.1: 4000.0, 1.2: 2500.0, 1.3: 2000.0, 1.4: 2000.0, 1.5: 1500.0, 1.6: 1500.0}
+
+
 def _quick():
     import dem
 
     # Chosen from issue 7's trade study (docs/trade.md): the study's reduced base -- the
     # caption's contact law (r_c 0.6, mu 0.5) with t_c = 0.02 instead of 0.005, a 10 x 5 d_s
     # box (the paper: 83.3 x 5) holding about half the paper's depth (270 small particles:
-    # ~10 d_s instead of ~22 d_s), the overlap-free mixed start, t = 500 -- with dt = t_c / 10
+    # ~10 d_s instead of ~22 d_s), the overlap-free mixed start -- with dt = t_c / 10
     # (the paper: t_c / 50): the cheapest setting measured whose P_s (four realisations) is
     # within 10% of the reference (four realisations of the base) at ratios 1.1, 1.5, 2.0
-    # (-5%, +4%, -4%; -6%, +5%, -5% over the seven runs made since). Single realisations of
-    # the base differ by 8-32% (sd), so 10% is at the level of the run-to-run spread. The slow small ratios run to t = 1000 (measured at 1.1
-    # with dt = t_c/50: P_s +18% over t = 500, still creeping).
+    # (-5%, +4%, -4%; -6%, +5%, -5% over the seven runs made since), compared at equal run
+    # lengths. Single realisations of the base differ by 8-32% (sd), so 10% is at the level of
+    # the run-to-run spread. Run lengths: QUICK_T_END.
     base = dem.Scene.paper(
         2.0,
         particles={"n_small": 270, "phi0": 0.5},
         box={"length": 10.0, "width": 5.0, "inclination": 25.0},
         contact={"t_c": 0.02},
-        time={"dt_over_tc": 0.1, "t_end": 500.0, "output_interval": 2.5, "checkpoint_interval": 50.0},
+        time={"dt_over_tc": 0.1, "t_end": 1000.0, "output_interval": 2.5, "checkpoint_interval": 50.0},
         # skin 0.3 d_s instead of 0.1: at dt = t_c/10 the list was rebuilt every 12 steps; with
         # 0.3 every 35, and a step costs 20-30% less (measured at ratios 1.1 and 2.0, idle
         # machine). Only the list changes, not the contacts or the physics.
@@ -205,11 +214,11 @@ def _quick():
     return Preset("quick", base, provisional=False, summary=(
         "quick (issue 7's trade study, docs/trade.md): the paper's caption contact law (r_c 0.6, "
         "mu 0.5) at t_c 0.02 with dt = t_c/10, 10 x 5 d_s box, 270 small particles (about half "
-        "the paper's depth), mixed start, t = 500 (1000 at ratios 1.1, 1.2); its reference is "
+        "the paper's depth), mixed start, t = 1000 (ratios 1.7-2.0) to 4000 (1.1); its reference is "
         "this reduced chute at dt = t_c/50, not the literal paper preset. Its P_s are those of a "
-        "half-depth flow: 13-32% above the paper's depth (docs/reproduce.md; --preset paper-depth "
-        "for that, ~34 min)"),
-        t_end_by_ratio={1.1: 1000.0, 1.2: 1000.0},
+        "half-depth flow: 9-56% above the paper's depth (docs/reproduce.md; --preset paper-depth "
+        "or paper-depth-box20 for that, ~34 or ~67 min)"),
+        t_end_by_ratio=QUICK_T_END,
         snapshot_times=(5.0, 50.0, 500.0))
 
 

@@ -196,10 +196,10 @@ def test_results_table_and_json(tmp_path, analyses):
 def test_presets():
     q = get_preset("quick")
     assert not q.provisional and q.ratios == (1.1, 1.2, 1.3, 1.4, 1.5, 1.6, 1.7, 1.8, 1.9, 2.0)
-    # issue 7 choice (docs/trade.md): the caption law at t_c 0.02, dt = t_c/10, longer runs at 1.1, 1.2
+    # issue 7 choice (docs/trade.md): the caption law at t_c 0.02, dt = t_c/10, runs long enough to be steady
     assert q.base.contact.r_c == 0.6 and q.base.contact.mu == 0.5 and q.base.contact.t_c == 0.02
     assert q.base.time.dt_over_tc == 0.1
-    assert q.scene(1.1).time.t_end == 1000.0 and q.scene(2.0).time.t_end == 500.0
+    assert q.scene(1.1).time.t_end == 4000.0 and q.scene(2.0).time.t_end == 1000.0
     assert get_preset("paper").provisional and get_preset("paper-as-run").provisional
     names = list(q.scenes())
     assert names[0] == "ratio1.1" and names[-1] == "ratio2.0"
