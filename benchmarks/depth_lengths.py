@@ -172,9 +172,10 @@ def plots(rows, series, img_dir: Path, tag=""):
     from compare.fit import saturation_curve
 
     ratios = sorted({s["ratio"] for s in series})
-    colours = dict(zip(GROUPS, itertools.cycle(("k", "tab:blue", "tab:blue", "tab:green", "tab:orange", "tab:purple", "gold",
-                                "tab:cyan", "tab:pink", "tab:olive", "tab:olive", "navy", "navy", "tab:red", "tab:brown",
-                                "tab:gray", "tab:gray", "tab:red", "tab:purple"))))
+    palette = ("k", "tab:blue", "tab:blue", "tab:green", "tab:orange", "tab:purple", "gold", "tab:cyan",
+               "tab:pink", "tab:olive", "tab:olive", "navy", "navy", "tab:red", "tab:brown", "tab:gray",
+               "tab:gray", "tab:red", "tab:purple")
+    colours = dict(zip(GROUPS, itertools.cycle(palette)))   # cycled: a new group never lacks one
     fig, axes = _grid(plt, len(ratios))
     for ax, ratio in zip(axes, ratios):
         seen = set()
