@@ -183,7 +183,8 @@ def run_name(size_ratio: float) -> str:
 #: on two realisations of its chute carried to t = 1500-5000 (docs/trade.md, "quick's run
 #: lengths"): at each ratio both runs are steady by these lengths and their P_s within 8%
 #: of the longest cut's. The earlier 500 (1000 at 1.1, 1.2) left 1.1-1.3 and sometimes 1.4,
-#: 1.5 not steady, and read 5-15% low at 1.7-2.0, where the steady test passed on a creep.
+#: 1.5 not steady, and read 6% low on average (up to 15%) at 1.7-2.0, where the steady test
+#: passed at 500 on what looks like a creep.
 QUICK_T_END = {1.1: 4000.0, 1.2: 2500.0, 1.3: 2000.0, 1.4: 2000.0, 1.5: 1500.0, 1.6: 1500.0}
 
 
