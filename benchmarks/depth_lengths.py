@@ -64,6 +64,8 @@ GROUPS = {
     "paper-depth-box20 set": "../paper-depth-box20",
     # quick's half-depth chute carried past its old run lengths (2026-12-22, seeds 0 and 1)
     "quick chute, long runs": "../quick-long",
+    # the same at the trade study's reference step dt = t_c/50 (seeds 0 and 1 at 1.1, 1.5, 2.0)
+    "quick chute at dt t_c/50": "../quick-dt50",
 }
 
 
