@@ -221,15 +221,28 @@ def _mean_speed(profiles, window):
     return float((sel["velocity_x"].fillna(0.0) * vol).sum()) / total if total > 0 else math.nan
 
 
-def analyse_run(run_dir, preset, *, size_ratio=None, name="", fit_unsteady=False):
-    """:func:`analyse_profiles` of a run directory (its ``profiles.nc``, made if missing)."""
+def analyse_run(run_dir, preset, *, size_ratio=None, name="", fit_unsteady=False, until=None):
+    """:func:`analyse_profiles` of a run directory (its ``profiles.nc``, made if missing).
+
+    ``until``: analyse the snapshots at times t <= until only (:func:`run_end`: a run reused
+    for a scene with a shorter ``t_end`` went further than asked, and its first part is the
+    shorter run, byte for byte); default: all of them.
+    """
     import dem
 
     ds = dem.profiles(run_dir, width=preset.width, dz=preset.dz)
+    if until is not None:
+        ds = ds.isel(t=ds.t.values <= until)
     return analyse_profiles(ds, preset, size_ratio=size_ratio, name=name, fit_unsteady=fit_unsteady)
 
 
-def _safe_analyse(result, preset, ratio, fit_unsteady):
+def run_end(scene) -> float:
+    """Half a step past the last step of a run of ``scene`` (``dem.simulate`` stops at step
+    round(t_end / dt)): its snapshots are those at t <= this, in a run carried further too."""
+    return (round(scene.time.t_end / scene.dt) + 0.5) * scene.dt
+
+
+def _safe_analyse(result, preset, ratio, fit_unsteady, until=None):
     """Analyse one sweep result; failures and errors become a flagged row, never an exception."""
     if not result.ok:
         row = _empty_row(ratio, result.name)
@@ -237,7 +250,7 @@ def _safe_analyse(result, preset, ratio, fit_unsteady):
         return RunAnalysis(row=row)
     try:
         return analyse_run(result.run_dir, preset, size_ratio=ratio, name=result.name,
-                           fit_unsteady=fit_unsteady)
+                           fit_unsteady=fit_unsteady, until=until)
     except Exception as err:  # noqa: BLE001 - reported in the table, the others go on
         row = _empty_row(ratio, result.name)
         row.update(status="analysis failed", note=f"{type(err).__name__}: {err}")
@@ -470,12 +483,12 @@ class _Progress:
         self.bar = None
 
     def _state(self):
-        from compare.sweep import MARKER
+        from compare.sweep import _finished
 
         t_done, n_done = 0.0, 0
         for run_dir, scene in self.runs:
             t_end = scene.time.t_end
-            if os.path.exists(os.path.join(run_dir, MARKER)):
+            if _finished(run_dir, scene) is not None:   # (a marker of a shorter run does not count)
                 t_done += t_end
                 n_done += 1
                 continue
@@ -577,7 +590,7 @@ def _run_and_analyse(scenes, preset, out_dir, *, task, scheduler, workers, threa
     analyses = {}
     for r in results:
         ratio = ratio_of(scenes[r.name])
-        a = _safe_analyse(r, preset, ratio, fit_unsteady)
+        a = _safe_analyse(r, preset, ratio, fit_unsteady, until=run_end(scenes[r.name]))
         a.run = {"name": r.name, "run_dir": r.run_dir, "ok": r.ok, "reused": r.reused,
                  "error": r.error, "elapsed": r.elapsed, "value": r.value,
                  "scene": scenes[r.name].to_dict(), "steady_reason": a.row["note"]}

@@ -1,8 +1,9 @@
 """Parameter sweeps of DEM scenes on Dask (``dask.distributed``): one run per worker.
 
 ``run_sweep(scenes, out_dir)`` runs every scene into its own run directory
-``out_dir/NAME-KEY`` (``KEY`` = :func:`scene_key`, a hash of the scene's TOML and of the DEM
-engine's version ``dem.ENGINE_VERSION``, so that runs of an older engine are not reused) on
+``out_dir/NAME-KEY`` (``KEY`` = :func:`scene_key`, a hash of the scene's TOML but for its end
+time and of the DEM engine's version ``dem.ENGINE_VERSION``, so that runs of an older engine
+are not reused) on
 
 - a ``LocalCluster`` on this machine by default: ``workers`` processes (default: one per
   core, at most one per scene), each with one Dask thread and ``NUMBA_NUM_THREADS`` set to
@@ -13,9 +14,12 @@ engine's version ``dem.ENGINE_VERSION``, so that runs of an older engine are not
 
 Progress is a bar over finished runs. A failed run is reported (name, error) as soon as it
 fails, while the others go on; the returned list holds a :class:`RunResult` for every scene,
-in input order. A run that finished writes ``sweep.json`` into its run directory; running
-the sweep again reuses it without resubmitting, and an unfinished run resumes from its
-checkpoint (``dem.simulate``).
+in input order. A run that finished writes ``sweep.json`` (with its ``t_end``) into its run
+directory; running the sweep again reuses it without resubmitting when it went at least as
+far as the scene asks, and an unfinished run, or one asked to go further (a later
+``time.t_end``: the same directory), resumes from its checkpoint (``dem.simulate``). A run
+reused for a shorter ``t_end`` holds more than was asked: the analysis cuts it there
+(``compare.reproduce``), which gives the bytes of a run that stopped there.
 """
 
 from __future__ import annotations
@@ -78,11 +82,15 @@ def _engine_version():
 
 
 def scene_key(scene, engine_version=None) -> str:
-    """A 12-hex-digit hash of the scene's TOML and of the DEM engine's version.
+    """A 12-hex-digit hash of the scene's TOML without ``time.t_end``, and of the DEM engine's version.
 
-    Equal scenes run by the same engine share a run directory; a new ``dem.ENGINE_VERSION``
-    (bumped whenever the kernels change trajectories, see ``dem/version.py``) gives every
-    scene a new directory, so a run of the older engine is neither reused nor resumed.
+    Scenes equal but for their end time share a run directory when run by the same engine: a
+    longer run continues a shorter one from its checkpoint, and a shorter one reuses a longer
+    (a run to T is the first part of any longer run, byte for byte). A new
+    ``dem.ENGINE_VERSION`` (bumped whenever the kernels change trajectories, see
+    ``dem/version.py``) gives every scene a new directory, so a run of the older engine is
+    neither reused nor resumed. (Before 2026-12-22 the key held t_end: such directories are
+    not found, and their runs are made again.)
 
     Parameters
     ----------
@@ -91,7 +99,7 @@ def scene_key(scene, engine_version=None) -> str:
         Default: ``dem.ENGINE_VERSION``.
     """
     version = _engine_version() if engine_version is None else str(engine_version)
-    text = scene.to_toml_string() + "\n# dem.ENGINE_VERSION = " + version + "\n"
+    text = scene.replace(time={"t_end": 0.0}).to_toml_string() + "\n# dem.ENGINE_VERSION = " + version + "\n"
     return hashlib.sha256(text.encode()).hexdigest()[:12]
 
 
@@ -127,7 +135,8 @@ def _execute(task, name, scene, run_dir, threads):
 
 
 def _write_marker(run_dir, scene, result):
-    record = {"key": scene_key(scene), "engine_version": _engine_version(), **asdict(result)}
+    record = {"key": scene_key(scene), "engine_version": _engine_version(), "t_end": float(scene.time.t_end),
+              **asdict(result)}
     try:
         text = json.dumps(record, indent=1)
     except TypeError:
@@ -140,7 +149,8 @@ def _write_marker(run_dir, scene, result):
 
 
 def _finished(run_dir, scene):
-    """The RunResult stored by a finished run of this very scene by this engine, or None."""
+    """The RunResult stored by a finished run of this scene by this engine that went at least
+    to the scene's t_end, or None."""
     path = os.path.join(run_dir, MARKER)
     if not os.path.exists(path):
         return None
@@ -150,7 +160,7 @@ def _finished(run_dir, scene):
     except (OSError, ValueError):
         return None
     if (record.get("key") != scene_key(scene) or record.get("engine_version") != _engine_version()
-            or not record.get("ok")):
+            or not record.get("ok") or not record.get("t_end", -1.0) >= scene.time.t_end - 0.5 * scene.dt):
         return None
     return RunResult(record["name"], run_dir, True, value=record.get("value"), reused=True)
 

@@ -265,7 +265,10 @@ def simulate(scene: Scene, run_dir, *, t_end: float | None = None, progress: boo
         Created if missing. If it holds a checkpoint of the same scene (any t_end), the run
         resumes from it.
     t_end : float, optional
-        End time [sqrt(d_s/g)] (default ``scene.time.t_end``); may be later than a previous call's.
+        End time [sqrt(d_s/g)] (default ``scene.time.t_end``); may be later than a previous
+        call's. If the run directory's checkpoint is already later, nothing is run: the
+        returned Simulation is at the checkpoint's time and ``scene.toml`` keeps its t_end
+        (the snapshots up to t_end are those a run stopped there would have written).
     progress : bool
         Show a tqdm bar (simulated time, particle-steps per second, time left).
     threads : int, optional
@@ -276,7 +279,7 @@ def simulate(scene: Scene, run_dir, *, t_end: float | None = None, progress: boo
 
     Returns
     -------
-    Simulation at the end time.
+    Simulation at the end time (or later, see ``t_end``).
     """
     if not isinstance(scene, Scene):
         raise ValueError(f"scene: must be a dem.Scene, got {type(scene).__name__}")
@@ -301,6 +304,9 @@ def simulate(scene: Scene, run_dir, *, t_end: float | None = None, progress: boo
                              "directory (only time.t_end may change on resume)")
         sim = Simulation.from_checkpoint(ckpt, scene=scene, threads=threads)
         log.write(f"resume at step {sim.step_count} (t = {sim.time:.6g}), t_end = {t_end:g}")
+        if sim.step_count > end_step:   # already further: scene.toml keeps the t_end the run went to
+            log.write(f"the run is already past t_end = {t_end:g}: nothing to do")
+            scene = old
     else:
         sim = Simulation(scene, threads=threads)
         log.write(f"start: {sim.n_flow} flowing + {len(sim.diameters) - sim.n_flow} base particles, "

@@ -124,3 +124,28 @@ def test_given_snapshots_must_be_the_runs(tmp_path):
     assert len(snaps) == 4 and [s.t for s in snaps] == list(dem.open_run(tmp_path).times)
     with pytest.raises(ValueError, match="snapshots: 3 given"):
         dem.profiles(tmp_path, snapshots=snaps[1:], save=False)
+
+
+def test_changed_run_lengths_extend_and_reuse_the_runs(tmp_path, tiny_preset, scheduler):
+    """A preset's longer run length continues that ratio's run from its checkpoint (same
+    directory); a shorter one reuses the run and analyses only its first part, as a run that
+    stopped there: the same profiles and row."""
+    out = tmp_path / "out"
+    kw = dict(scheduler=scheduler, progress=False, fit_unsteady=True, render=False, echo=lambda s: None)
+    first = R.reproduce(tiny_preset, out, **kw)
+    longer = tiny_preset.replace(t_end_by_ratio={1.5: 0.24})
+    second = R.reproduce(longer, out, **kw)
+    assert [r.run_dir for r in second.runs] == [r.run_dir for r in first.runs]
+    assert not second.runs[0].reused and second.runs[1].reused
+    assert "resume at step" in _log(second.runs[0].run_dir)
+    assert second.rows[0]["t_end"] == pytest.approx(0.24, abs=tiny_preset.base.dt)
+    assert second.rows[1] == first.rows[1]
+
+    third = R.reproduce(tiny_preset.replace(t_end_by_ratio={1.5: 0.08}), out, **kw)
+    assert all(r.reused for r in third.runs)
+    assert third.rows[0]["t_end"] == pytest.approx(0.08, abs=tiny_preset.base.dt)
+    alone = R.reproduce(tiny_preset.replace(ratios=(1.5,), t_end_by_ratio={1.5: 0.08}), tmp_path / "alone", **kw)
+    assert not alone.runs[0].reused
+    row, fresh = third.rows[0], alone.rows[0]
+    for column in ("peclet", "peclet_ci_low", "peclet_ci_high", "phi0", "t_end", "window_start", "base", "surface"):
+        assert row[column] == pytest.approx(fresh[column], nan_ok=True), column

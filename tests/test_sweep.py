@@ -133,3 +133,56 @@ def test_the_dearest_run_starts_first(tmp_path):
                             progress=False)
     assert [r.value for r in results] == list(t_ends)      # results in input order
     assert _started == sorted(t_ends, reverse=True)         # run longest first
+
+
+def test_the_key_leaves_out_the_end_time(scenes):
+    scene = scenes["a"]
+    assert scene_key(scene.replace(time={"t_end": 0.5})) == scene_key(scene)
+    assert scene_key(scene.replace(seed=1)) != scene_key(scene)
+    assert scene_key(scene.replace(time={"output_interval": 0.01})) != scene_key(scene)
+
+
+def test_a_longer_run_continues_the_shorter_and_a_shorter_one_reuses_it(tmp_path, scenes):
+    """A scene asked to go further resumes its run directory from the checkpoint (the same bytes
+    as a run made to that end at once); asked for less, the longer run is reused."""
+    import numpy as np
+    from distributed import LocalCluster
+
+    import compare.sweep as sweep
+
+    short = scenes["a"]
+    long = short.replace(time={"t_end": 2 * short.time.t_end})
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
+        def run(scene):
+            (r,) = run_sweep({"a": scene}, tmp_path / "sweep", scheduler=cluster.scheduler_address,
+                             threads_per_run=1, progress=False)
+            return r
+
+        first = run(short)
+        assert first.ok and sweep._finished(first.run_dir, long) is None   # not far enough
+        second = run(long)
+        assert second.ok and not second.reused and second.run_dir == first.run_dir
+        assert second.value["t"] == pytest.approx(long.time.t_end, abs=long.dt)
+        with open(os.path.join(second.run_dir, "log.txt")) as f:
+            log = f.read()
+        assert log.count("start:") == 1 and "resume at step" in log
+        third = run(short)
+        assert third.reused and third.run_dir == first.run_dir and third.value == second.value
+    direct = dem.simulate(long, tmp_path / "direct", progress=False, threads=1)
+    run_dir = dem.open_run(second.run_dir)
+    assert len(run_dir) == len(dem.open_run(tmp_path / "direct"))
+    last = run_dir[len(run_dir) - 1]
+    np.testing.assert_array_equal(last.positions, direct.snapshot().positions)
+    np.testing.assert_array_equal(last.velocities, direct.snapshot().velocities)
+    assert dem.Scene.from_toml(os.path.join(second.run_dir, "scene.toml")) == long
+
+
+def test_simulate_asked_for_less_than_the_run_keeps_its_scene(tmp_path, scenes):
+    short = scenes["a"]
+    long = short.replace(time={"t_end": 2 * short.time.t_end})
+    dem.simulate(long, tmp_path, progress=False, threads=1)
+    sim = dem.simulate(short, tmp_path, progress=False, threads=1)
+    assert sim.time == pytest.approx(long.time.t_end, abs=long.dt)       # nothing run, nothing undone
+    assert dem.Scene.from_toml(os.path.join(tmp_path, "scene.toml")) == long
+    with open(os.path.join(tmp_path, "log.txt")) as f:
+        assert "already past" in f.read()
