@@ -34,7 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["reproduce", "sweep", "run_task", "analyse_profiles", "analyse_run", "write_figures",
+__all__ = ["reproduce", "sweep", "run_task", "analyse_profiles", "analyse_run", "run_end", "write_figures",
            "write_table", "Reproduction", "RunAnalysis", "RESULT_COLUMNS", "EXTRA_COLUMNS"]
 
 #: The columns of results.csv the issue fixes, in order.
