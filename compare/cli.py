@@ -292,12 +292,16 @@ def _add_reproduce(sub):
     p.add_argument("--fit-unsteady", action="store_true",
                    help="fit runs that are not steady over their last quarter (still flagged)")
     p.add_argument("--no-render", action="store_true", help="skip Fig. 2 (pyvista snapshots)")
+    p.add_argument("--realisations", type=int, default=1, metavar="N",
+                   help="runs per ratio (the preset's seed + 0 .. N-1; N times the cost): results.csv gives their mean "
+                        "with an interval widened by their scatter, runs.csv each run (default 1)")
 
 
 def _exit_status(rep):
-    if any(r["status"] in ("run failed", "analysis failed") for r in rep.rows):
+    runs = [a.row for a in rep.analyses.values()]   # every run's own row (realisations too)
+    if any(r["status"] in ("run failed", "analysis failed") for r in runs):
         return 4
-    if any(not r["steady"] for r in rep.rows):
+    if any(not r["steady"] for r in runs):
         return 3
     return 0
 
@@ -307,7 +311,7 @@ def _run_reproduce(args):
 
     rep = reproduce(args.preset, args.out, scheduler=args.scheduler, workers=args.workers,
                     threads_per_run=args.threads_per_run, fit_unsteady=args.fit_unsteady,
-                    render=not args.no_render)
+                    render=not args.no_render, realisations=args.realisations)
     code = _exit_status(rep)
     if code:
         raise SystemExit(code)

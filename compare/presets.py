@@ -151,9 +151,18 @@ class Preset:
         scene = self.base.replace(particles={"size_ratio": r})
         return scene if t_end is None else scene.replace(time={"t_end": t_end})
 
-    def scenes(self) -> dict:
-        """``{"ratio1.1": scene, ...}``: the runs of this preset, named for :func:`run_sweep`."""
-        return {run_name(r): self.scene(r) for r in self.ratios}
+    def scenes(self, realisations: int = 1) -> dict:
+        """``{"ratio1.1": scene, ...}``: the runs of this preset, named for :func:`run_sweep`.
+
+        ``realisations`` > 1: that many runs per ratio, seeds ``base.seed``, ``base.seed + 1``,
+        ... (``{"ratio1.1-seed0": ..., "ratio1.1-seed1": ...}``; see compare.realisations).
+        """
+        if isinstance(realisations, bool) or not isinstance(realisations, int) or realisations < 1:
+            raise ValueError(f"realisations = {realisations!r}: must be an integer >= 1")
+        if realisations == 1:
+            return {run_name(r): self.scene(r) for r in self.ratios}
+        seeds = [self.base.seed + k for k in range(realisations)]
+        return {f"{run_name(r)}-seed{s}": self.scene(r).replace(seed=s) for r in self.ratios for s in seeds}
 
     def replace(self, **changes) -> "Preset":
         """A copy with some attributes changed (``base`` may be a dict of Scene parts)."""

@@ -308,7 +308,7 @@ def _pick(requested, available):
 
 
 def write_figures(analyses, preset, out_dir, *, run_dirs=None, saturation=None, render=True,
-                  echo=print):
+                  echo=print, rows=None):
     """Figs. 2-6 into ``out_dir`` from the analyses of the runs; returns ``{name: status}``.
 
     Parameters
@@ -323,6 +323,9 @@ def write_figures(analyses, preset, out_dir, *, run_dirs=None, saturation=None, 
         :func:`fit_saturation_rows` of the full-depth P_s (Fig. 6's solid line).
     render : bool
         Draw Fig. 2 (pyvista, off screen).
+    rows : list of dict, optional
+        Fig. 6's P_s (results.csv rows; default: the analyses' rows), e.g. the realisations
+        combined.
 
     A figure that cannot be drawn (no steady run, rendering unavailable) is reported in the
     returned status and skipped; the others are still drawn.
@@ -409,17 +412,18 @@ def write_figures(analyses, preset, out_dir, *, run_dirs=None, saturation=None, 
                                           base=b, surface=s_f, ratio=ratios[0], out_dir=out_dir)
 
     def fig6():
-        rows = [a.row for a in analyses.values() if np.isfinite(a.row["peclet"])]
-        if not rows:
+        shown = [a.row for a in analyses.values()] if rows is None else rows
+        shown = [r for r in shown if np.isfinite(r["peclet"])]
+        if not shown:
             status["fig6_peclet"] = "skipped: no fitted run"
             return None
         cols = {}
         for c in ("size_ratio", "peclet", "peclet_ci_low", "peclet_ci_high"):
-            cols[c] = np.array([r[c] for r in rows], dtype=float)
-        dense = np.array([r["peclet_dense"] for r in rows], dtype=float)
+            cols[c] = np.array([r[c] for r in shown], dtype=float)
+        dense = np.array([r["peclet_dense"] for r in shown], dtype=float)
         if np.all(np.isfinite(dense)):
             for c in ("peclet_dense", "peclet_dense_ci_low", "peclet_dense_ci_high"):
-                cols[c] = np.array([r[c] for r in rows], dtype=float)
+                cols[c] = np.array([r[c] for r in shown], dtype=float)
         fit = None
         if saturation and "P_max" in saturation:
             fit = (saturation["P_max"], saturation["k"])
@@ -452,10 +456,12 @@ def _jsonable(v):
 
 
 def write_table(rows, path, *, leading=()):
-    """Write rows as CSV: ``leading`` columns (e.g. swept fields) first, then the result columns."""
+    """Write rows as CSV: ``leading`` columns (e.g. swept fields) first, then the result columns,
+    then any further keys of the first row (e.g. ``n_realisations``)."""
     import pandas as pd
 
     cols = list(leading) + [c for c in RESULT_COLUMNS + EXTRA_COLUMNS if c not in leading]
+    cols += [c for c in (rows[0] if rows else {}) if c not in cols]
     frame = pd.DataFrame([{c: r.get(c, math.nan) for c in cols} for r in rows], columns=cols)
     tmp = f"{path}.tmp"
     frame.to_csv(tmp, index=False, float_format="%.6g")
@@ -613,7 +619,7 @@ def _row_text(row):
 
 
 def reproduce(preset="quick", out="reproduce", *, scheduler=None, workers=None, threads_per_run=None,
-              task=None, progress=True, render=True, fit_unsteady=False, echo=print):
+              task=None, progress=True, render=True, fit_unsteady=False, realisations=1, echo=print):
     """Run the preset's size ratios, fit P_s and eq. (13), write Figs. 2-6 and the tables.
 
     Parameters
@@ -634,6 +640,11 @@ def reproduce(preset="quick", out="reproduce", *, scheduler=None, workers=None, 
         Draw Fig. 2 (pyvista off screen).
     fit_unsteady : bool
         Fit runs that are not steady over their last quarter (flagged; never in eq. 13).
+    realisations : int
+        Runs per ratio (seeds ``base.seed`` + 0, 1, ...). Above 1, results.csv holds one row
+        per ratio combined by :func:`compare.realisations.combine_realisations` (the mean, and
+        an interval widened by the scatter between realisations), ``runs.csv`` the row of each
+        run, and Figs. 3-5 show the first seed's run.
     echo : callable
         Where the report lines go (default ``print``).
 
@@ -642,6 +653,7 @@ def reproduce(preset="quick", out="reproduce", *, scheduler=None, workers=None, 
     Reproduction
     """
     from compare.presets import get_preset
+    from compare.realisations import combine_realisations
 
     t_start = time.perf_counter()
     preset = get_preset(preset)
@@ -650,23 +662,36 @@ def reproduce(preset="quick", out="reproduce", *, scheduler=None, workers=None, 
     echo(f"reproduce: preset {preset.name!r}: {preset.summary or ''}")
     if preset.provisional:
         echo("reproduce: NOTE the preset's values are provisional (issue 7's trade study sets them)")
-    scenes = preset.scenes()
+    scenes = preset.scenes(realisations)
     results, analyses, timings = _run_and_analyse(
         scenes, preset, out_dir, task=task, scheduler=scheduler, workers=workers,
         threads_per_run=threads_per_run, progress=progress, fit_unsteady=fit_unsteady, echo=echo,
         ratio_of=lambda s: s.particles.size_ratio)
-    rows = [a.row for a in analyses.values()]
+    extra = {}
+    if realisations > 1:
+        run_rows = [{**a.row, "seed": scenes[name].seed} for name, a in analyses.items()]
+        write_table(run_rows, out_dir / "runs.csv", leading=("seed",))
+        rows, scatter = combine_realisations(run_rows)
+        extra = {"realisations": realisations, "realisation_scatter": scatter, "run_rows": run_rows}
+        sc = scatter["peclet"]
+        echo(f"reproduce: {realisations} realisations a ratio; their P_s scatter {sc['birge_ratio']:.3g}x "
+             f"their single-run intervals (chi^2 {sc['chi2']:.3g} on {sc['dof']} dof): the combined "
+             f"intervals are widened by {sc['factor']:.3g}")
+    else:
+        rows = [a.row for a in analyses.values()]
     saturation = {"full": fit_saturation_rows(rows, "peclet"), "dense": fit_saturation_rows(rows, "peclet_dense")}
     t2 = time.perf_counter()
-    by_ratio = {a.row["size_ratio"]: a for a in analyses.values()}
-    run_dirs = {a.row["size_ratio"]: a.run["run_dir"] for a in analyses.values() if a.run.get("ok")}
+    by_ratio = {}
+    for a in analyses.values():   # the first realisation of each ratio (scenes are in seed order)
+        by_ratio.setdefault(a.row["size_ratio"], a)
+    run_dirs = {r: a.run["run_dir"] for r, a in by_ratio.items() if a.run.get("ok")}
     figures = write_figures(by_ratio, preset, out_dir, run_dirs=run_dirs, saturation=saturation["full"],
-                            render=render, echo=echo)
+                            render=render, echo=echo, rows=rows)
     timings["figures"] = time.perf_counter() - t2
     write_table(rows, out_dir / "results.csv")
     rep = Reproduction(str(out_dir), rows, analyses, results, saturation, figures,
                        time.perf_counter() - t_start, timings)
-    _write_json(_record(rep, preset), out_dir / "results.json")
+    _write_json(_record(rep, preset, **extra), out_dir / "results.json")
     _report(rep, echo)
     return rep
 

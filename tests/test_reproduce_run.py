@@ -5,6 +5,7 @@ the finished run, and continues the unfinished one from its checkpoint."""
 import json
 import os
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -149,3 +150,33 @@ def test_changed_run_lengths_extend_and_reuse_the_runs(tmp_path, tiny_preset, sc
     row, fresh = third.rows[0], alone.rows[0]
     for column in ("peclet", "peclet_ci_low", "peclet_ci_high", "phi0", "t_end", "window_start", "base", "surface"):
         assert row[column] == pytest.approx(fresh[column], nan_ok=True), column
+
+
+def test_realisations_run_each_seed_and_combine_them(tmp_path, tiny_preset, scheduler):
+    out = tmp_path / "out"
+    rep = R.reproduce(tiny_preset, out, scheduler=scheduler, progress=False, fit_unsteady=True, render=False,
+                      realisations=2, echo=lambda s: None)
+    assert sorted(rep.analyses) == ["ratio1.5-seed0", "ratio1.5-seed1", "ratio2.0-seed0", "ratio2.0-seed1"]
+    seeds = {dem.Scene.from_toml(os.path.join(r.run_dir, "scene.toml")).seed for r in rep.runs}
+    assert seeds == {0, 1}
+    runs = pd.read_csv(out / "runs.csv")
+    assert len(runs) == 4 and sorted(runs.seed) == [0, 0, 1, 1]
+    table = pd.read_csv(out / "results.csv")
+    assert list(table.size_ratio) == [1.5, 2.0] and list(table.n_runs) == [2, 2]
+    for ratio, row in zip((1.5, 2.0), rep.rows):
+        each = runs[runs.size_ratio == ratio]
+        fitted = each[np.isfinite(each.peclet)]
+        if len(fitted):
+            assert row["peclet"] == pytest.approx(fitted.peclet.mean(), rel=1e-5)   # (csv: 6 digits)
+    record = json.loads((out / "results.json").read_text())
+    assert record["realisations"] == 2 and set(record["realisation_scatter"]) == {"peclet", "peclet_dense"}
+    assert len(record["run_rows"]) == 4 and len(record["rows"]) == 2
+
+
+def test_preset_realisations_are_named_by_seed(tiny_preset):
+    scenes = tiny_preset.scenes(3)
+    assert list(scenes)[:3] == ["ratio1.5-seed0", "ratio1.5-seed1", "ratio1.5-seed2"]
+    assert [s.seed for s in scenes.values()] == [0, 1, 2, 0, 1, 2]
+    assert tiny_preset.scenes(1) == tiny_preset.scenes()
+    with pytest.raises(ValueError, match="realisations"):
+        tiny_preset.scenes(0)
