@@ -594,7 +594,7 @@ def fit_saturation(size_ratios, peclets, *, ci95=None, stderr=None, confidence=0
 
 # --------------------------------------------------------------------------- a whole run
 def fit_profiles(profiles, *, window=None, n_blocks=5, kappa=0.01, require_steady=True,
-                 steady_kwargs=None):
+                 steady_kwargs=None, bounds=None):
     """P_s of a run from its (t, z) profiles, for both scalings zhat_f and zhat_d (Fig. 6).
 
     Steps: the centre-of-mass steady-state test (:func:`compare.steady_state`) gives the
@@ -624,6 +624,9 @@ def fit_profiles(profiles, *, window=None, n_blocks=5, kappa=0.01, require_stead
     steady_kwargs : dict, optional
         Passed to :func:`compare.steady_state` (a ``peclet_tolerance`` is resolved first:
         :func:`compare.steady.steady_keywords`).
+    bounds : xarray.Dataset, optional
+        b, s_f, s_d to scale with (e.g. another window's ``result["bounds"]``, so that two
+        parts of a run are compared on the same heights); default: from this window's average.
 
     Returns
     -------
@@ -654,7 +657,8 @@ def fit_profiles(profiles, *, window=None, n_blocks=5, kappa=0.01, require_stead
     if not t1 > t0:
         raise ValueError(f"window = {window!r}: must be (t_start, t_end) with t_start < t_end")
     avg = time_average(profiles, t0, t1)
-    bounds = flow_bounds(avg, kappa=kappa)
+    if bounds is None:
+        bounds = flow_bounds(avg, kappa=kappa)
     sel = profiles.sel(t=slice(t0, t1))
     n_times = int(sel.sizes["t"])
     # blocks at least two correlation times of the centres of mass long: merged if shorter

@@ -273,3 +273,28 @@ def test_peclet_tolerance_in_the_preset_sets_the_com_tolerance(preset):
         assert 5 < p < 10 and strict.steady.tolerance == pytest.approx(expect, rel=1e-9)
         assert f"within {strict.steady.tolerance:g}" in strict.row["note"]
     assert 0.1 <= steady_keywords(ds, {"peclet_tolerance": 0.1}, kappa=preset.kappa)["tolerance"] < 0.2
+
+
+def _creeping(ratio, p_start, p_end, seed=0):
+    """synthetic_profiles whose P_s rises linearly from p_start to p_end over the run while the
+    centres of mass stay put (the creep the steady test cannot see)."""
+    ds = synthetic_profiles(ratio, p_start, seed=seed)
+    zhat = np.clip(ds.z.values / DEPTH, 0, 1)
+    vol = (ds.volume_small + ds.volume_large).values
+    p = np.linspace(p_start, p_end, ds.sizes["t"])
+    phi = np.stack([steady_profile(zhat, 0.5, q) for q in p])
+    ds["volume_small"] = (("t", "z"), vol * phi)
+    ds["volume_large"] = (("t", "z"), vol * (1 - phi))
+    ds["volume"] = ds.volume_small + ds.volume_large
+    ds["phi"] = ds.volume_small / ds.volume.where(ds.volume > 1e-6)
+    return ds
+
+
+def test_the_window_halves_flag_a_creeping_profile(preset, analyses):
+    steady = analyses[2.0].row
+    assert np.isfinite(steady["peclet_halves_z"]) and abs(steady["peclet_halves_z"]) < R.HALVES_Z_NOTE
+    assert "creeping" not in steady["note"]
+    a = R.analyse_profiles(_creeping(2.0, 5.0, 8.0), preset)
+    assert a.row["status"] == "ok"                       # the centres of mass are steady ...
+    assert a.row["peclet_halves_z"] < -R.HALVES_Z_NOTE   # ... but the second half's P_s is higher
+    assert "creeping" in a.row["note"]
