@@ -31,7 +31,7 @@ _SCALINGS = {"peclet": ("peclet", "peclet_stderr", "peclet_ci_low", "peclet_ci_h
                               "peclet_dense_ci_high")}
 #: Columns averaged over the realisations used.
 _MEANS = ("phi0", "phi0_dense", "base", "surface", "dense_surface", "velocity", "window_start", "window_end",
-          "t_end")
+          "t_end", "peclet_halves_z")
 
 
 def _usable(row, column):
@@ -85,7 +85,8 @@ def combine_realisations(rows, *, columns=("peclet", "peclet_dense")):
     (list of dict, dict)
         The combined rows in order of size ratio (the columns of the per-run rows, plus
         ``n_realisations`` (used), ``n_runs`` and ``<column>_spread``, the standard deviation
-        between the realisations used), and ``{column: scatter_factor(...)}``. A ratio is
+        between the realisations used; the other numbers are their means, ``peclet_halves_z``
+        too), and ``{column: scatter_factor(...)}``. A ratio is
         ``status = "ok"`` when every realisation is, steady when at least one is (then its
         mean enters eq. 13); ``steady_time`` is the latest of its realisations'.
     """
@@ -102,7 +103,7 @@ def combine_realisations(rows, *, columns=("peclet", "peclet_dense")):
         # none steady: the fitted ones (fit_unsteady), still flagged not steady
         pool = ok or [r for r in runs if r.get("fitted")]
         row = {k: (math.nan if isinstance(v, (int, float)) and not isinstance(v, bool) else v)
-               for k, v in runs[0].items()}
+               for k, v in runs[0].items() if k != "seed"}
         row.update(size_ratio=float(runs[0]["size_ratio"]), n_runs=len(runs), n_realisations=len(pool),
                    steady=bool(ok), fitted=bool(pool), run=", ".join(str(r.get("run", "")) for r in runs))
         for c in _MEANS:

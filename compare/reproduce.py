@@ -646,6 +646,9 @@ def _row_text(row):
         return head + f"NOT STEADY, not fitted: {row['note']}"
     txt = (f"P_s = {row['peclet']:.3g} [{row['peclet_ci_low']:.3g}, {row['peclet_ci_high']:.3g}], "
            f"dense layer {row['peclet_dense']:.3g}, phi0 = {row['phi0']:.3f}")
+    z = row.get("peclet_halves_z", math.nan)
+    if abs(z) > HALVES_Z_NOTE:
+        txt += f" (its window's halves differ by z = {z:.2g}: P_s may still be creeping)"
     if row["steady"]:
         return head + txt + f"; steady from t = {row['steady_time']:.4g}"
     return head + txt + f"; NOT STEADY (fitted anyway over the last quarter): {row['note']}"
