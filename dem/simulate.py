@@ -342,7 +342,8 @@ def simulate(scene: Scene, run_dir, *, t_end: float | None = None, progress: boo
     finally:
         if bar is not None:
             bar.close()
-    sim.save_checkpoint(ckpt)
+    if sim.step_count != s0 or not os.path.exists(ckpt):   # (nothing ran: the checkpoint stands)
+        sim.save_checkpoint(ckpt)
     el = _time.perf_counter() - t0
     log.write(f"end at step {sim.step_count} (t = {sim.time:.6g}); {sim.step_count - s0} steps in {el:.3g} s")
     return sim
