@@ -295,6 +295,9 @@ def _add_reproduce(sub):
     p.add_argument("--realisations", type=int, default=1, metavar="N",
                    help="runs per ratio (the preset's seed + 0 .. N-1; N times the cost): results.csv gives their mean "
                         "with an interval widened by their scatter, runs.csv each run (default 1)")
+    p.add_argument("--extend", type=int, default=0, metavar="N",
+                   help="up to N times, carry runs that are not steady, or whose window's halves still "
+                        "differ, 1.5x further from their checkpoints and analyse again (default 0)")
 
 
 def _exit_status(rep):
@@ -311,7 +314,7 @@ def _run_reproduce(args):
 
     rep = reproduce(args.preset, args.out, scheduler=args.scheduler, workers=args.workers,
                     threads_per_run=args.threads_per_run, fit_unsteady=args.fit_unsteady,
-                    render=not args.no_render, realisations=args.realisations)
+                    render=not args.no_render, realisations=args.realisations, extend=args.extend)
     code = _exit_status(rep)
     if code:
         raise SystemExit(code)

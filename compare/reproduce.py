@@ -34,8 +34,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["reproduce", "sweep", "run_task", "analyse_profiles", "analyse_run", "run_end", "halves_z", "write_figures",
-           "write_table", "Reproduction", "RunAnalysis", "RESULT_COLUMNS", "EXTRA_COLUMNS"]
+__all__ = ["reproduce", "sweep", "run_task", "analyse_profiles", "analyse_run", "run_end", "halves_z", "needs_longer",
+           "write_figures", "write_table", "Reproduction", "RunAnalysis", "RESULT_COLUMNS", "EXTRA_COLUMNS"]
 
 #: The columns of results.csv the issue fixes, in order.
 RESULT_COLUMNS = ("size_ratio", "peclet", "peclet_ci_low", "peclet_ci_high", "peclet_dense",
@@ -654,8 +654,29 @@ def _row_text(row):
     return head + txt + f"; NOT STEADY (fitted anyway over the last quarter): {row['note']}"
 
 
+#: How much further each extension carries a run (``reproduce(extend=...)``).
+EXTEND_FACTOR = 1.5
+
+
+def needs_longer(row) -> bool:
+    """Whether a run's row asks for a longer run: not steady, or steady but the P_s of its
+    window's two halves differ by more than :data:`HALVES_Z_NOTE` standard errors (a creep
+    the centre-of-mass test did not see). Failed and arrested runs do not: more time would not
+    help them."""
+    if row["status"] in ("not steady", "not steady, fitted"):
+        return True
+    return row["status"] == "ok" and abs(row.get("peclet_halves_z", math.nan)) > HALVES_Z_NOTE
+
+
+def _longer(scene, factor=EXTEND_FACTOR):
+    """The scene carried ``factor`` times as far, rounded up to its output interval."""
+    every = scene.time.output_interval
+    return scene.replace(time={"t_end": math.ceil(scene.time.t_end * factor / every - 1e-9) * every})
+
+
 def reproduce(preset="quick", out="reproduce", *, scheduler=None, workers=None, threads_per_run=None,
-              task=None, progress=True, render=True, fit_unsteady=False, realisations=1, echo=print):
+              task=None, progress=True, render=True, fit_unsteady=False, realisations=1, extend=0,
+              echo=print):
     """Run the preset's size ratios, fit P_s and eq. (13), write Figs. 2-6 and the tables.
 
     Parameters
@@ -681,6 +702,11 @@ def reproduce(preset="quick", out="reproduce", *, scheduler=None, workers=None, 
         per ratio combined by :func:`compare.realisations.combine_realisations` (the mean, and
         an interval widened by the scatter between realisations), ``runs.csv`` the row of each
         run, and Figs. 3-5 show the first seed's run.
+    extend : int
+        Up to this many times, carry the runs that :func:`needs_longer` (not steady, or
+        their window's halves still differ) :data:`EXTEND_FACTOR` times further, continued
+        from their checkpoints, and analyse again (default 0: the preset's lengths only).
+        results.json records each run's lengths under ``extended``.
     echo : callable
         Where the report lines go (default ``print``).
 
@@ -698,17 +724,32 @@ def reproduce(preset="quick", out="reproduce", *, scheduler=None, workers=None, 
     echo(f"reproduce: preset {preset.name!r}: {preset.summary or ''}")
     if preset.provisional:
         echo("reproduce: NOTE the preset's values are provisional (issue 7's trade study sets them)")
+    if isinstance(extend, bool) or not isinstance(extend, int) or extend < 0:
+        raise ValueError(f"extend = {extend!r}: must be an integer >= 0")
     scenes = preset.scenes(realisations)
-    results, analyses, timings = _run_and_analyse(
-        scenes, preset, out_dir, task=task, scheduler=scheduler, workers=workers,
-        threads_per_run=threads_per_run, progress=progress, fit_unsteady=fit_unsteady, echo=echo,
-        ratio_of=lambda s: s.particles.size_ratio)
-    extra = {}
+    lengths = {name: [s.time.t_end] for name, s in scenes.items()}
+    timings = {}
+    for round_ in range(extend + 1):
+        results, analyses, spent = _run_and_analyse(
+            scenes, preset, out_dir, task=task, scheduler=scheduler, workers=workers,
+            threads_per_run=threads_per_run, progress=progress, fit_unsteady=fit_unsteady, echo=echo,
+            ratio_of=lambda s: s.particles.size_ratio)
+        for k, v in spent.items():
+            timings[k] = timings.get(k, 0.0) + v
+        more = [name for name, a in analyses.items() if needs_longer(a.row)] if round_ < extend else []
+        if not more:
+            break
+        scenes = {name: (_longer(s) if name in more else s) for name, s in scenes.items()}
+        for name in more:
+            lengths[name].append(scenes[name].time.t_end)
+        echo(f"reproduce: extension {round_ + 1} of {extend}: carrying {', '.join(more)} "
+             f"{EXTEND_FACTOR:g}x further (not steady, or the window's halves differ)")
+    extra = {"extended": {n: t for n, t in lengths.items() if len(t) > 1}} if extend else {}
     if realisations > 1:
         run_rows = [{**a.row, "seed": scenes[name].seed} for name, a in analyses.items()]
         write_table(run_rows, out_dir / "runs.csv", leading=("seed",))
         rows, scatter = combine_realisations(run_rows)
-        extra = {"realisations": realisations, "realisation_scatter": scatter, "run_rows": run_rows}
+        extra.update(realisations=realisations, realisation_scatter=scatter, run_rows=run_rows)
         sc = scatter["peclet"]
         echo(f"reproduce: {realisations} realisations a ratio; their P_s scatter {sc['birge_ratio']:.3g}x "
              f"their single-run intervals (chi^2 {sc['chi2']:.3g} on {sc['dof']} dof): the combined "

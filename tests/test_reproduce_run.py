@@ -180,3 +180,38 @@ def test_preset_realisations_are_named_by_seed(tiny_preset):
     assert tiny_preset.scenes(1) == tiny_preset.scenes()
     with pytest.raises(ValueError, match="realisations"):
         tiny_preset.scenes(0)
+
+
+def test_extend_carries_the_unsteady_runs_further(tmp_path, tiny_preset, scheduler, monkeypatch):
+    """--extend: a run that is not steady is continued 1.5x further from its checkpoint (same
+    directory) and analysed again; a steady one is left as it is."""
+    monkeypatch.setattr(R, "ARRESTED_SPEED", 0.0)   # the tiny chutes have barely started to flow
+    kw = dict(scheduler=scheduler, progress=False, fit_unsteady=True, render=False, echo=lambda s: None)
+    preset = tiny_preset.replace(t_end_by_ratio={1.5: 0.04})   # too short to judge: not steady
+    plain = R.reproduce(preset, tmp_path / "plain", **kw)
+    longer = [a.run["name"] for a in plain.analyses.values() if R.needs_longer(a.row)]
+    assert "ratio1.5" in longer
+    rep = R.reproduce(preset, tmp_path / "out", extend=1, **kw)
+    record = json.loads((tmp_path / "out" / "results.json").read_text())
+    assert sorted(record["extended"]) == sorted(longer)
+    dt = preset.base.dt
+    for name, a in rep.analyses.items():
+        t0 = preset.scenes()[name].time.t_end
+        if name in longer:
+            assert record["extended"][name] == pytest.approx([t0, 1.5 * t0])
+            assert a.row["t_end"] == pytest.approx(1.5 * t0, abs=dt)
+            assert "resume at step" in _log(a.run["run_dir"])
+            assert dem.Scene.from_dict(a.run["scene"]).time.t_end == pytest.approx(1.5 * t0)
+        else:
+            assert a.row["t_end"] == pytest.approx(t0, abs=dt)
+    with pytest.raises(ValueError, match="extend"):
+        R.reproduce(preset, tmp_path / "bad", extend=-1, **kw)
+
+
+def test_needs_longer():
+    row = {"status": "ok", "peclet_halves_z": 0.5}
+    assert not R.needs_longer(row)
+    assert R.needs_longer({**row, "peclet_halves_z": -3.0})
+    assert R.needs_longer({"status": "not steady"}) and R.needs_longer({"status": "not steady, fitted"})
+    assert not R.needs_longer({"status": "run failed"}) and not R.needs_longer({"status": "arrested"})
+    assert not R.needs_longer({"status": "ok", "peclet_halves_z": float("nan")})
