@@ -295,9 +295,10 @@ def _add_reproduce(sub):
     p.add_argument("--realisations", type=int, default=1, metavar="N",
                    help="runs per ratio (the preset's seed + 0 .. N-1; N times the cost): results.csv gives their mean "
                         "with an interval widened by their scatter, runs.csv each run (default 1)")
-    p.add_argument("--extend", type=int, default=0, metavar="N",
+    p.add_argument("--extend", type=int, default=None, metavar="N",
                    help="up to N times, carry runs that are not steady, or whose window's halves still "
-                        "differ, 1.5x further from their checkpoints and analyse again (default 0)")
+                        "differ, 1.5x further from their checkpoints and analyse again (default: the "
+                        "preset's, 1 for quick, 0 for the others)")
 
 
 def _exit_status(rep):

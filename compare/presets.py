@@ -89,6 +89,9 @@ class Preset:
     t_end_by_ratio : dict
         ``{size_ratio: t_end}``: run lengths [sqrt(d_s/g)] that differ from ``base``'s
         ``time.t_end`` (the small ratios segregate slowly and need longer runs).
+    extend : int
+        ``segcal reproduce --extend``'s default: how many times a run that is not steady, or
+        whose window's halves differ, is carried 1.5x further (``compare.reproduce.needs_longer``).
     """
 
     name: str
@@ -109,6 +112,7 @@ class Preset:
     fractions_ratio: float = 1.6
     render_size: tuple = (900, 540)
     t_end_by_ratio: dict = field(default_factory=dict)
+    extend: int = 0
 
     def __post_init__(self):
         import dem
@@ -134,6 +138,8 @@ class Preset:
                 raise ValueError(f"preset.t_end_by_ratio[{r:g}]: {err}") from None
             lengths[round(r, 9)] = float(t_end)
         object.__setattr__(self, "t_end_by_ratio", lengths)
+        if isinstance(self.extend, bool) or not isinstance(self.extend, int) or self.extend < 0:
+            raise ValueError(f"preset.extend = {self.extend!r}: must be an integer >= 0")
         if isinstance(self.n_blocks, bool) or not isinstance(self.n_blocks, int) or self.n_blocks < 1:
             raise ValueError(f"preset.n_blocks = {self.n_blocks!r}: must be an integer >= 1")
         if not (0 < self.width and 0 < self.dz):
@@ -229,7 +235,11 @@ def _quick():
         "half-depth flow: 9-56% above the paper's depth (docs/reproduce.md; --preset paper-depth "
         "or paper-depth-box20 for that, ~34 or ~67 min)"),
         t_end_by_ratio=QUICK_T_END,
-        snapshot_times=(5.0, 50.0, 500.0))
+        snapshot_times=(5.0, 50.0, 500.0),
+        # one extension of the runs whose window's halves still differ (or not steady): at
+        # these lengths 4 of 30 runs (three seeds) creep, and one extension settles them
+        # (docs/reproduce.md, "Realisations"); end to end 7 min 11 s with it (one run extended)
+        extend=1)
 
 
 #: Run lengths [sqrt(d_s/g)] at the paper's depth (~22 d_s), from the trade study's long runs

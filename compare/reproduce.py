@@ -675,7 +675,7 @@ def _longer(scene, factor=EXTEND_FACTOR):
 
 
 def reproduce(preset="quick", out="reproduce", *, scheduler=None, workers=None, threads_per_run=None,
-              task=None, progress=True, render=True, fit_unsteady=False, realisations=1, extend=0,
+              task=None, progress=True, render=True, fit_unsteady=False, realisations=1, extend=None,
               echo=print):
     """Run the preset's size ratios, fit P_s and eq. (13), write Figs. 2-6 and the tables.
 
@@ -702,11 +702,12 @@ def reproduce(preset="quick", out="reproduce", *, scheduler=None, workers=None, 
         per ratio combined by :func:`compare.realisations.combine_realisations` (the mean, and
         an interval widened by the scatter between realisations), ``runs.csv`` the row of each
         run, and Figs. 3-5 show the first seed's run.
-    extend : int
+    extend : int, optional
         Up to this many times, carry the runs that :func:`needs_longer` (not steady, or
         their window's halves still differ) :data:`EXTEND_FACTOR` times further, continued
-        from their checkpoints, and analyse again (default 0: the preset's lengths only).
-        results.json records each run's lengths under ``extended``.
+        from their checkpoints, and analyse again (default: the preset's ``extend``, 1 for
+        quick, 0 for the others; 0: the preset's lengths only). results.json records each
+        extended run's lengths under ``extended``.
     echo : callable
         Where the report lines go (default ``print``).
 
@@ -724,6 +725,8 @@ def reproduce(preset="quick", out="reproduce", *, scheduler=None, workers=None, 
     echo(f"reproduce: preset {preset.name!r}: {preset.summary or ''}")
     if preset.provisional:
         echo("reproduce: NOTE the preset's values are provisional (issue 7's trade study sets them)")
+    if extend is None:
+        extend = preset.extend
     if isinstance(extend, bool) or not isinstance(extend, int) or extend < 0:
         raise ValueError(f"extend = {extend!r}: must be an integer >= 0")
     scenes = preset.scenes(realisations)

@@ -227,6 +227,10 @@ def test_presets():
         get_preset("fast")
     with pytest.raises(ValueError, match="particles.size_ratio"):
         Preset("bad", q.base, ratios=(5.0,))
+    # quick extends its creeping runs once by default; the long presets do not
+    assert q.extend == 1 and all(get_preset(n).extend == 0 for n in ("paper-depth", "paper-depth-box20", "paper"))
+    with pytest.raises(ValueError, match="preset.extend"):
+        q.replace(extend=-1)
     assert json.dumps(R._jsonable(q.to_dict()))
 
 
