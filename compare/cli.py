@@ -341,6 +341,8 @@ def _add_sweep(sub):
     p.add_argument("--workers", type=int, default=None, help="LocalCluster workers (default: cores)")
     p.add_argument("--threads-per-run", type=int, default=None, help="Numba threads per run")
     p.add_argument("--fit-unsteady", action="store_true", help="fit runs that are not steady (flagged)")
+    p.add_argument("--extend", type=int, default=None, metavar="N",
+                   help="as segcal reproduce's (default: the base preset's, 1 for quick)")
     p.add_argument("--dry-run", action="store_true", help="list the runs and exit")
 
 
@@ -356,7 +358,7 @@ def _run_sweep(args):
               f"out {args.out or spec.out}")
         return
     rep = sweep(spec, args.out, scheduler=args.scheduler, workers=args.workers,
-                threads_per_run=args.threads_per_run, fit_unsteady=args.fit_unsteady)
+                threads_per_run=args.threads_per_run, fit_unsteady=args.fit_unsteady, extend=args.extend)
     code = _exit_status(rep)
     if code:
         raise SystemExit(code)

@@ -674,6 +674,33 @@ def _longer(scene, factor=EXTEND_FACTOR):
     return scene.replace(time={"t_end": math.ceil(scene.time.t_end * factor / every - 1e-9) * every})
 
 
+def _run_extending(scenes, preset, out_dir, *, extend, echo, **kw):
+    """:func:`_run_and_analyse`, then up to ``extend`` times the runs that :func:`needs_longer`
+    carried :data:`EXTEND_FACTOR` times further (resumed) and everything analysed again.
+
+    Returns (scenes as last run, results, analyses, timings summed over the rounds, and
+    ``{name: [t_end, ...]}`` of the extended runs, None when ``extend`` is 0)."""
+    if isinstance(extend, bool) or not isinstance(extend, int) or extend < 0:
+        raise ValueError(f"extend = {extend!r}: must be an integer >= 0")
+    lengths = {name: [s.time.t_end] for name, s in scenes.items()}
+    timings = {}
+    for round_ in range(extend + 1):
+        results, analyses, spent = _run_and_analyse(scenes, preset, out_dir, echo=echo,
+                                                    ratio_of=lambda s: s.particles.size_ratio, **kw)
+        for k, v in spent.items():
+            timings[k] = timings.get(k, 0.0) + v
+        more = [name for name, a in analyses.items() if needs_longer(a.row)] if round_ < extend else []
+        if not more:
+            break
+        scenes = {name: (_longer(s) if name in more else s) for name, s in scenes.items()}
+        for name in more:
+            lengths[name].append(scenes[name].time.t_end)
+        echo(f"reproduce: extension {round_ + 1} of {extend}: carrying {', '.join(more)} "
+             f"{EXTEND_FACTOR:g}x further (not steady, or the window's halves differ)")
+    extended = {n: t for n, t in lengths.items() if len(t) > 1} if extend else None
+    return scenes, results, analyses, timings, extended
+
+
 def reproduce(preset="quick", out="reproduce", *, scheduler=None, workers=None, threads_per_run=None,
               task=None, progress=True, render=True, fit_unsteady=False, realisations=1, extend=None,
               echo=print):
@@ -725,29 +752,12 @@ def reproduce(preset="quick", out="reproduce", *, scheduler=None, workers=None, 
     echo(f"reproduce: preset {preset.name!r}: {preset.summary or ''}")
     if preset.provisional:
         echo("reproduce: NOTE the preset's values are provisional (issue 7's trade study sets them)")
-    if extend is None:
-        extend = preset.extend
-    if isinstance(extend, bool) or not isinstance(extend, int) or extend < 0:
-        raise ValueError(f"extend = {extend!r}: must be an integer >= 0")
     scenes = preset.scenes(realisations)
-    lengths = {name: [s.time.t_end] for name, s in scenes.items()}
-    timings = {}
-    for round_ in range(extend + 1):
-        results, analyses, spent = _run_and_analyse(
-            scenes, preset, out_dir, task=task, scheduler=scheduler, workers=workers,
-            threads_per_run=threads_per_run, progress=progress, fit_unsteady=fit_unsteady, echo=echo,
-            ratio_of=lambda s: s.particles.size_ratio)
-        for k, v in spent.items():
-            timings[k] = timings.get(k, 0.0) + v
-        more = [name for name, a in analyses.items() if needs_longer(a.row)] if round_ < extend else []
-        if not more:
-            break
-        scenes = {name: (_longer(s) if name in more else s) for name, s in scenes.items()}
-        for name in more:
-            lengths[name].append(scenes[name].time.t_end)
-        echo(f"reproduce: extension {round_ + 1} of {extend}: carrying {', '.join(more)} "
-             f"{EXTEND_FACTOR:g}x further (not steady, or the window's halves differ)")
-    extra = {"extended": {n: t for n, t in lengths.items() if len(t) > 1}} if extend else {}
+    scenes, results, analyses, timings, extended = _run_extending(
+        scenes, preset, out_dir, extend=preset.extend if extend is None else extend, task=task,
+        scheduler=scheduler, workers=workers, threads_per_run=threads_per_run, progress=progress,
+        fit_unsteady=fit_unsteady, echo=echo)
+    extra = {"extended": extended} if extended is not None else {}
     if realisations > 1:
         run_rows = [{**a.row, "seed": scenes[name].seed} for name, a in analyses.items()]
         write_table(run_rows, out_dir / "runs.csv", leading=("seed",))
@@ -811,7 +821,7 @@ def _report(rep, echo):
 
 
 def sweep(spec, out=None, *, preset=None, scheduler=None, workers=None, threads_per_run=None,
-          task=None, progress=True, fit_unsteady=False, echo=print):
+          task=None, progress=True, fit_unsteady=False, extend=None, echo=print):
     """``segcal sweep SWEEP.toml``: run a list or grid of scenes and tabulate P_s for each.
 
     Parameters
@@ -822,6 +832,8 @@ def sweep(spec, out=None, *, preset=None, scheduler=None, workers=None, threads_
         Output directory (default: the spec's ``out``, else ``sweep-<file stem>``).
     preset : str, optional
         Override the spec's base preset.
+    extend : int, optional
+        As :func:`reproduce`'s (default: the base preset's ``extend``).
 
     Writes ``out/results.csv`` (the swept fields first, then the columns of reproduce's
     table), ``out/results.json`` (the spec, every row and run with its scene) and the run
@@ -840,15 +852,16 @@ def sweep(spec, out=None, *, preset=None, scheduler=None, workers=None, threads_
     points = dict(zip(scenes, spec.points))
     echo(f"sweep: {len(scenes)} runs ({spec.mode} over {', '.join(spec.fields)}), base preset "
          f"{spec.preset.name!r}")
-    results, analyses, timings = _run_and_analyse(
-        scenes, spec.preset, out_dir, task=task, scheduler=scheduler, workers=workers,
-        threads_per_run=threads_per_run, progress=progress, fit_unsteady=fit_unsteady, echo=echo,
-        ratio_of=lambda s: s.particles.size_ratio)
+    scenes, results, analyses, timings, extended = _run_extending(
+        scenes, spec.preset, out_dir, extend=spec.preset.extend if extend is None else extend, task=task,
+        scheduler=scheduler, workers=workers, threads_per_run=threads_per_run, progress=progress,
+        fit_unsteady=fit_unsteady, echo=echo)
     rows = []
     for name, a in analyses.items():
         rows.append({**points[name], **a.row})
     write_table(rows, out_dir / "results.csv", leading=spec.fields)
     rep = Reproduction(str(out_dir), rows, analyses, results, {}, {}, time.perf_counter() - t_start, timings)
-    _write_json(_record(rep, spec.preset, sweep=spec.to_dict()), out_dir / "results.json")
+    _write_json(_record(rep, spec.preset, sweep=spec.to_dict(),
+                        **({"extended": extended} if extended is not None else {})), out_dir / "results.json")
     echo(f"sweep: wrote {out_dir}/results.csv and results.json in {rep.wall_time:.0f} s")
     return rep
