@@ -12,7 +12,7 @@ preset would stop). Printed:
 - the scatter of the realisations against their own errors, pooled over the ratios (chi^2,
   dof, the Birge ratio: 1 if the single-run intervals were honest about another seed);
 - the same test inside each run: its steady window's two halves fitted apart, z = (P_1 - P_2)
-  / sqrt(se_1^2 + se_2^2) (``compare.reproduce.halves_z``, results.csv's ``peclet_halves_z``;
+  / sqrt(se_1^2 + se_2^2) (``compare.fit.halves_z``, results.csv's ``peclet_halves_z``;
   mean z^2 about 1 if the block intervals are honest in time).
 """
 

@@ -4,6 +4,7 @@
 _LAZY = {
     "flow_bounds": "compare.bounds", "scale": "compare.bounds",
     "fit_peclet": "compare.fit", "fit_saturation": "compare.fit", "fit_profiles": "compare.fit",
+    "halves_z": "compare.fit",
     "steady_state": "compare.steady", "steady_window": "compare.steady",
     "NotSteadyError": "compare.steady",
     "fit_transient": "compare.fit_transient", "transient_profiles": "compare.fit_transient",

@@ -25,6 +25,7 @@ paper's error bars.
 
 from __future__ import annotations
 
+import math
 import warnings
 from dataclasses import dataclass, field
 
@@ -34,7 +35,7 @@ from scipy.integrate import trapezoid
 
 from continuum import steady_profile
 
-__all__ = ["PecletFit", "SaturationFit", "fit_peclet", "fit_profiles", "fit_saturation",
+__all__ = ["PecletFit", "SaturationFit", "fit_peclet", "fit_profiles", "fit_saturation", "halves_z",
            "saturation_curve", "block_correlations", "independent_blocks", "integrated_time"]
 
 _P_MAX_FIT = 1.0e3
@@ -692,6 +693,31 @@ def fit_profiles(profiles, *, window=None, n_blocks=5, kappa=0.01, require_stead
     return out
 
 
+def halves_z(profiles, window, *, n_blocks=5, kappa=0.01, bounds=None) -> float:
+    """(P_1 - P_2) / sqrt(se_1^2 + se_2^2) of eq. (7) (zhat_f) fitted to the two halves of the
+    averaging window apart (:func:`fit_profiles`), both scaled with the whole window's
+    ``bounds`` (default: from its average), so that the halves differ only in phi: each half's
+    own bounds would add their noise, which the block errors do not count. About a standard
+    normal when the profile is steady and the block errors honest; steadily negative while P_s
+    still rises (docs/reproduce.md, "Realisations"). NaN if a half cannot be fitted."""
+    from compare.bounds import flow_bounds
+    from dem.profiles import time_average
+
+    t0, t1 = (float(v) for v in window)
+    mid = 0.5 * (t0 + t1)
+    if bounds is None:
+        bounds = flow_bounds(time_average(profiles, t0, t1), kappa=kappa)
+    fits = []
+    for half in ((t0, mid), (mid, t1)):
+        try:
+            fits.append(fit_profiles(profiles, window=half, n_blocks=n_blocks, kappa=kappa, bounds=bounds)["f"])
+        except (ValueError, RuntimeError):
+            return math.nan
+    if any(f is None or not (np.isfinite(f.stderr) and f.stderr > 0) for f in fits):
+        return math.nan
+    return float((fits[0].peclet - fits[1].peclet) / math.hypot(fits[0].stderr, fits[1].stderr))
+
+
 # --------------------------------------------------------------------------- segcal fit
 def _ci_text(fit):
     lo, hi = fit.ci95
@@ -747,6 +773,10 @@ def fit_command(run_dir, *, window=None, n_blocks=5, kappa=0.01, width=0.5, dz=0
                        "n_eff": fit.n_eff,
                        "block_peclets": None if fit.block_peclets is None else fit.block_peclets.tolist(),
                        "ci95_hac": list(res[key + "_hac"].ci95) if res.get(key + "_hac") else None}
+    if res["f"] is not None:
+        z = record["halves_z"] = halves_z(ds, (t0, t1), n_blocks=n_blocks, kappa=kappa, bounds=bd)
+        echo(f"the window's two halves fitted apart: z = {z:.2f} (first - second, in standard errors)"
+             + (": P_s may still be creeping; a longer run would tell" if abs(z) > 2.58 else ""))
     fdir = out_dir if out_dir is not None else os.path.join(os.fspath(run_dir), "figures")
     os.makedirs(fdir, exist_ok=True)
     with open(os.path.join(os.fspath(run_dir), "fit.json"), "w") as f:

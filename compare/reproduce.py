@@ -34,7 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["reproduce", "sweep", "run_task", "analyse_profiles", "analyse_run", "run_end", "halves_z", "needs_longer",
+__all__ = ["reproduce", "sweep", "run_task", "analyse_profiles", "analyse_run", "run_end", "needs_longer",
            "write_figures", "write_table", "Reproduction", "RunAnalysis", "RESULT_COLUMNS", "EXTRA_COLUMNS"]
 
 #: The columns of results.csv the issue fixes, in order.
@@ -44,7 +44,7 @@ RESULT_COLUMNS = ("size_ratio", "peclet", "peclet_ci_low", "peclet_ci_high", "pe
 EXTRA_COLUMNS = ("peclet_dense_ci_low", "peclet_dense_ci_high", "phi0_dense", "peclet_stderr",
                  "peclet_dense_stderr", "window_start", "window_end", "t_end", "velocity", "steady",
                  "fitted", "status", "note", "run", "peclet_halves_z")
-#: |z| of the window's two halves (:func:`halves_z`) above which the row's note says so.
+#: |z| of the window's two halves (:func:`compare.fit.halves_z`) above which the row's note says so.
 HALVES_Z_NOTE = 2.58
 #: Below this mean down-slope speed over the window [sqrt(g d_s)] a run counts as arrested:
 #: a pile at rest has still centres of mass, which is not the steady flow eq. (7) describes.
@@ -159,7 +159,7 @@ def analyse_profiles(profiles, preset, *, size_ratio=None, name="", fit_unsteady
         The bounds (b, s_f, s_d) are filled in every case, from the last quarter when not steady.
     """
     from compare.bounds import flow_bounds
-    from compare.fit import fit_profiles
+    from compare.fit import fit_profiles, halves_z
     from compare.steady import steady_keywords, steady_state
     from dem.profiles import time_average
 
@@ -202,7 +202,8 @@ def analyse_profiles(profiles, preset, *, size_ratio=None, name="", fit_unsteady
                 row.update(zip(cols, (fit.peclet, fit.ci95[0], fit.ci95[1], fit.phi0, fit.stderr)))
         row["fitted"] = res["f"] is not None
         row["status"] = "ok" if steady else ("arrested, fitted" if arrested else "not steady, fitted")
-        z = row["peclet_halves_z"] = halves_z(profiles, window, preset, bounds=res["bounds"])
+        z = row["peclet_halves_z"] = halves_z(profiles, window, n_blocks=preset.n_blocks, kappa=preset.kappa,
+                                              bounds=res["bounds"])
         if abs(z) > HALVES_Z_NOTE:
             row["note"] += (f"; P_s of the window's two halves differ by z = {z:.2g} (first - second): "
                             "the profile may still be creeping")
@@ -213,33 +214,6 @@ def analyse_profiles(profiles, preset, *, size_ratio=None, name="", fit_unsteady
     b = out.bounds
     row.update(base=float(b.b), surface=float(b.s_f), dense_surface=float(b.s_d))
     return out
-
-
-def halves_z(profiles, window, preset, *, bounds=None) -> float:
-    """(P_1 - P_2) / sqrt(se_1^2 + se_2^2) of eq. (7) fitted to the two halves of the
-    averaging window apart (:func:`compare.fit_profiles`, the preset's blocks; scaled with
-    the whole window's ``bounds``, so that the halves differ only in phi: each half's own
-    bounds would add their noise, which the block errors do not count): about a standard
-    normal when the profile is steady and the block errors honest; steadily negative when P_s
-    still rises (docs/reproduce.md, "Realisations"). NaN if a half cannot be fitted."""
-    from compare.bounds import flow_bounds
-    from compare.fit import fit_profiles
-    from dem.profiles import time_average
-
-    t0, t1 = window
-    mid = 0.5 * (t0 + t1)
-    if bounds is None:
-        bounds = flow_bounds(time_average(profiles, t0, t1), kappa=preset.kappa)
-    fits = []
-    for half in ((t0, mid), (mid, t1)):
-        try:
-            fits.append(fit_profiles(profiles, window=half, n_blocks=preset.n_blocks, kappa=preset.kappa,
-                                     bounds=bounds)["f"])
-        except (ValueError, RuntimeError):
-            return math.nan
-    if any(f is None or not (np.isfinite(f.stderr) and f.stderr > 0) for f in fits):
-        return math.nan
-    return float((fits[0].peclet - fits[1].peclet) / math.hypot(fits[0].stderr, fits[1].stderr))
 
 
 def _mean_speed(profiles, window):

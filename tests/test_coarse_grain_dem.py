@@ -79,8 +79,10 @@ def test_cli_profiles_and_fit(run_dir, capsys):
     assert main(["fit", str(run_dir), "--window", "12", str(T_END)]) == 0
     out = capsys.readouterr().out
     assert "zhat_f (full depth): P_s =" in out and "95% [" in out
+    assert "two halves fitted apart: z = " in out
     rec = json.loads((run_dir / "fit.json").read_text())
     assert rec["f"]["ci95"][0] <= rec["f"]["peclet"] <= rec["f"]["ci95"][1]
+    assert "halves_z" in rec
     assert (run_dir / "figures" / "fig4_profiles.png").exists()
 
 
