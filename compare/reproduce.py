@@ -784,6 +784,10 @@ def _report(rep, echo):
             echo(f"reproduce: eq. (13): {sat['note']}")
     elif sat:
         echo(f"reproduce: eq. (13) {sat.get('note', 'not fitted')}")
+    if rep.rows and not any("n_runs" in r for r in rep.rows):   # not combined over seeds
+        echo("reproduce: one realisation a ratio: each P_s interval is that of the run's time average; "
+             "another seed can land further off (quick's, ~2x at its lengths: docs/reproduce.md, "
+             "\"Realisations\"; --realisations N measures it)")
     bad = [r["run"] for r in rep.rows if r["status"] != "ok"]
     if bad:
         echo(f"reproduce: {len(bad)} run(s) not steady or failed (flagged in results.csv): {', '.join(bad)}")

@@ -56,6 +56,7 @@ def test_interrupted_reproduce_resumes(tmp_path, tiny_preset, scheduler):
     assert a.ok and not b.ok and "interrupted" in b.error
     assert [r["status"] for r in first.rows][1] == "run failed"
     assert any("ratio2.0 FAILED" in s for s in lines)
+    assert any("one realisation a ratio" in s for s in lines)   # what its intervals do not say
     # the tables are written even so, one row per ratio, the failure flagged
     table = pd.read_csv(tmp_path / "out" / "results.csv")
     assert list(table.size_ratio) == [1.5, 2.0] and table.status[1] == "run failed"
