@@ -28,14 +28,13 @@ import numpy as np
 
 def _analyse(run_dir, preset, at_preset_length):
     import dem
-    from compare.reproduce import analyse_profiles, run_end
+    from compare.reproduce import analyse_run, run_end
 
     scene = dem.Scene.from_toml(os.path.join(run_dir, "scene.toml"))
     ratio = scene.particles.size_ratio
-    ds = dem.profiles(run_dir, width=preset.width, dz=preset.dz)
-    if at_preset_length:
-        ds = ds.isel(t=ds.t.values <= run_end(preset.scene(ratio).replace(seed=scene.seed)))
-    a = analyse_profiles(ds, preset, size_ratio=ratio, name=os.path.basename(run_dir), fit_unsteady=True)
+    until = run_end(preset.scene(ratio).replace(seed=scene.seed)) if at_preset_length else None
+    a = analyse_run(run_dir, preset, size_ratio=ratio, name=os.path.basename(run_dir), fit_unsteady=True,
+                    until=until)
     return scene, a
 
 

@@ -650,29 +650,35 @@ def _longer(scene, factor=EXTEND_FACTOR):
 
 def _run_extending(scenes, preset, out_dir, *, extend, echo, **kw):
     """:func:`_run_and_analyse`, then up to ``extend`` times the runs that :func:`needs_longer`
-    carried :data:`EXTEND_FACTOR` times further (resumed) and everything analysed again.
+    carried :data:`EXTEND_FACTOR` times further (resumed) and analysed again (only those: the
+    others' runs and analyses stand).
 
-    Returns (scenes as last run, results, analyses, timings summed over the rounds, and
-    ``{name: [t_end, ...]}`` of the extended runs, None when ``extend`` is 0)."""
+    Returns (scenes as last run, results, analyses (both in the order of ``scenes``), timings
+    summed over the rounds, and ``{name: [t_end, ...]}`` of the extended runs, None when
+    ``extend`` is 0)."""
     if isinstance(extend, bool) or not isinstance(extend, int) or extend < 0:
         raise ValueError(f"extend = {extend!r}: must be an integer >= 0")
     lengths = {name: [s.time.t_end] for name, s in scenes.items()}
-    timings = {}
+    results, analyses, timings = {}, {}, {}
+    todo = dict(scenes)
     for round_ in range(extend + 1):
-        results, analyses, spent = _run_and_analyse(scenes, preset, out_dir, echo=echo,
-                                                    ratio_of=lambda s: s.particles.size_ratio, **kw)
+        done, analysed, spent = _run_and_analyse(todo, preset, out_dir, echo=echo,
+                                                 ratio_of=lambda s: s.particles.size_ratio, **kw)
+        results.update((r.name, r) for r in done)
+        analyses.update(analysed)
         for k, v in spent.items():
             timings[k] = timings.get(k, 0.0) + v
-        more = [name for name, a in analyses.items() if needs_longer(a.row)] if round_ < extend else []
+        more = [name for name, a in analysed.items() if needs_longer(a.row)] if round_ < extend else []
         if not more:
             break
-        scenes = {name: (_longer(s) if name in more else s) for name, s in scenes.items()}
+        todo = {name: _longer(todo[name]) for name in more}
+        scenes = {**scenes, **todo}
         for name in more:
             lengths[name].append(scenes[name].time.t_end)
         echo(f"reproduce: extension {round_ + 1} of {extend}: carrying {', '.join(more)} "
              f"{EXTEND_FACTOR:g}x further (not steady, or the window's halves differ)")
     extended = {n: t for n, t in lengths.items() if len(t) > 1} if extend else None
-    return scenes, results, analyses, timings, extended
+    return (scenes, [results[n] for n in scenes], {n: analyses[n] for n in scenes}, timings, extended)
 
 
 def reproduce(preset="quick", out="reproduce", *, scheduler=None, workers=None, threads_per_run=None,
