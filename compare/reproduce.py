@@ -155,7 +155,8 @@ def analyse_profiles(profiles, preset, *, size_ratio=None, name="", fit_unsteady
     -------
     RunAnalysis
         ``row["status"]``: ``"ok"``, ``"not steady"`` (not fitted), ``"not steady, fitted"``,
-        ``"arrested"`` (the flow stopped: mean speed < :data:`ARRESTED_SPEED`; not fitted).
+        ``"arrested"`` (the flow stopped: still centres of mass and mean speed <
+        :data:`ARRESTED_SPEED`; not fitted; slow but not steady is ``"not steady"``).
         The bounds (b, s_f, s_d) are filled in every case, from the last quarter when not steady.
     """
     from compare.bounds import flow_bounds
@@ -182,12 +183,18 @@ def analyse_profiles(profiles, preset, *, size_ratio=None, name="", fit_unsteady
     else:
         window = (float(t[0] + 0.75 * (t[-1] - t[0])), float(t[-1]))
     speed = _mean_speed(profiles, window)
-    arrested = bool(speed < ARRESTED_SPEED)
-    if steady and arrested:
+    slow = bool(speed < ARRESTED_SPEED)
+    # Still centres of mass and no motion: a pile at rest. Slow but not steady is a flow still
+    # starting (or stopping): "not steady", which a longer run may settle.
+    arrested = steady and slow
+    if arrested:
         steady = False
         reason = (f"arrested: the mean down-slope velocity over t = {window[0]:g} .. {window[1]:g} "
                   f"is {speed:.3g} sqrt(g d_s) (< {ARRESTED_SPEED:g}): the flow stopped, its centres of "
                   "mass are still because nothing moves")
+    elif slow:
+        reason += (f"; the mean down-slope velocity over t = {window[0]:g} .. {window[1]:g} is only "
+                   f"{speed:.3g} sqrt(g d_s): the flow is still starting or stopping")
     row.update(steady=bool(steady), steady_time=float(st.t_steady) if steady else math.nan, velocity=speed,
                window_start=window[0], window_end=window[1], t_end=float(t[-1]), note=reason)
     out = RunAnalysis(row=row, profiles=profiles, steady=st)

@@ -258,6 +258,15 @@ def test_arrested_flow_is_flagged(preset):
     assert b.row["status"] == "ok" and b.row["velocity"] == pytest.approx(1.0)
 
 
+def test_slow_flow_still_starting_is_not_steady_not_arrested(preset):
+    """Slow and centres of mass still moving: a flow starting, which a longer run may settle."""
+    ds = synthetic_profiles(1.3, 4.0, drift=0.01)
+    ds["velocity_x"] = xr.full_like(ds.density, 0.01)
+    a = R.analyse_profiles(ds, preset)
+    assert a.row["status"] == "not steady" and "still starting or stopping" in a.row["note"]
+    assert R.needs_longer(a.row)
+
+
 def test_peclet_tolerance_in_the_preset_sets_the_com_tolerance(preset):
     """``steady = {..., "peclet_tolerance": 0.1}`` replaces the default tolerance (10 % of the
     centre-of-mass gap) by the centre-of-mass shift of 10 % in P_s (eq. 7, from the run's gap
