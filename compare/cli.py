@@ -343,6 +343,8 @@ def _add_sweep(sub):
     p.add_argument("--fit-unsteady", action="store_true", help="fit runs that are not steady (flagged)")
     p.add_argument("--extend", type=int, default=None, metavar="N",
                    help="as segcal reproduce's (default: the base preset's, 1 for quick)")
+    p.add_argument("--realisations", type=int, default=1, metavar="N",
+                   help="runs per point (seeds seed .. seed+N-1), combined into its row; runs.csv each run")
     p.add_argument("--dry-run", action="store_true", help="list the runs and exit")
 
 
@@ -354,11 +356,13 @@ def _run_sweep(args):
     if args.dry_run:
         for name, point in zip(spec.names, spec.points):
             print(name, " ".join(f"{k}={v!r}" for k, v in point.items()))
-        print(f"{len(spec.points)} runs ({spec.mode}), base preset {spec.preset.name!r}, "
+        each = f" x {args.realisations} realisations" if args.realisations > 1 else ""
+        print(f"{len(spec.points)} runs{each} ({spec.mode}), base preset {spec.preset.name!r}, "
               f"out {args.out or spec.out}")
         return
     rep = sweep(spec, args.out, scheduler=args.scheduler, workers=args.workers,
-                threads_per_run=args.threads_per_run, fit_unsteady=args.fit_unsteady, extend=args.extend)
+                threads_per_run=args.threads_per_run, fit_unsteady=args.fit_unsteady, extend=args.extend,
+                realisations=args.realisations)
     code = _exit_status(rep)
     if code:
         raise SystemExit(code)

@@ -164,9 +164,9 @@ class Preset:
         ``realisations`` > 1: that many runs per ratio, seeds ``base.seed``, ``base.seed + 1``,
         ... (``{"ratio1.1-seed0": ..., "ratio1.1-seed1": ...}``; see compare.realisations).
         """
-        if isinstance(realisations, bool) or not isinstance(realisations, int) or realisations < 1:
-            raise ValueError(f"realisations = {realisations!r}: must be an integer >= 1")
-        if realisations == 1:
+        from compare.realisations import check_realisations
+
+        if check_realisations(realisations) == 1:
             return {run_name(r): self.scene(r) for r in self.ratios}
         seeds = [self.base.seed + k for k in range(realisations)]
         return {f"{run_name(r)}-seed{s}": self.scene(r).replace(seed=s) for r in self.ratios for s in seeds}

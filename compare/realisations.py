@@ -23,7 +23,7 @@ import math
 
 import numpy as np
 
-__all__ = ["combine_realisations", "scatter_factor"]
+__all__ = ["check_realisations", "combine_realisations", "describe_scatter", "scatter_factor"]
 
 #: The P_s columns combined: (value, its standard error, the interval's ends).
 _SCALINGS = {"peclet": ("peclet", "peclet_stderr", "peclet_ci_low", "peclet_ci_high"),
@@ -32,6 +32,20 @@ _SCALINGS = {"peclet": ("peclet", "peclet_stderr", "peclet_ci_low", "peclet_ci_h
 #: Columns averaged over the realisations used.
 _MEANS = ("phi0", "phi0_dense", "base", "surface", "dense_surface", "velocity", "window_start", "window_end",
           "t_end", "peclet_halves_z")
+
+
+def check_realisations(realisations):
+    """``realisations`` if it is an integer >= 1, else ValueError naming it."""
+    if isinstance(realisations, bool) or not isinstance(realisations, int) or realisations < 1:
+        raise ValueError(f"realisations = {realisations!r}: must be an integer >= 1")
+    return realisations
+
+
+def describe_scatter(scatter, column="peclet"):
+    """One line on how much the realisations scatter against their own intervals."""
+    sc = scatter[column]
+    return (f"their P_s scatter {sc['birge_ratio']:.3g}x their single-run intervals (chi^2 {sc['chi2']:.3g} "
+            f"on {sc['dof']} dof): the combined intervals are widened by {sc['factor']:.3g}")
 
 
 def _usable(row, column):
@@ -70,8 +84,8 @@ def scatter_factor(groups, column="peclet"):
             "factor": max(1.0, birge) if np.isfinite(birge) else 1.0}
 
 
-def combine_realisations(rows, *, columns=("peclet", "peclet_dense")):
-    """One row per size ratio from the rows of its realisations (see the module's docstring).
+def combine_realisations(rows, *, columns=("peclet", "peclet_dense"), by="size_ratio"):
+    """One row per size ratio (or group) from the rows of its realisations (see the module's docstring).
 
     Parameters
     ----------
@@ -79,11 +93,14 @@ def combine_realisations(rows, *, columns=("peclet", "peclet_dense")):
         Per-run rows (``compare.reproduce`` results.csv rows), several per ``size_ratio``.
     columns : sequence of str
         The P_s scalings to combine.
+    by : str
+        The column whose value names a group of realisations: ``"size_ratio"`` (groups in
+        order of ratio), or another (e.g. a sweep's point name; groups in order of first row).
 
     Returns
     -------
     (list of dict, dict)
-        The combined rows in order of size ratio (the columns of the per-run rows, plus
+        The combined rows, one per group (the columns of the per-run rows, plus
         ``n_realisations`` (used), ``n_runs`` and ``<column>_spread``, the standard deviation
         between the realisations used; the other numbers are their means, ``peclet_halves_z``
         too), and ``{column: scatter_factor(...)}``. A ratio is
@@ -94,16 +111,17 @@ def combine_realisations(rows, *, columns=("peclet", "peclet_dense")):
 
     groups = {}
     for r in rows:
-        groups.setdefault(round(float(r["size_ratio"]), 9), []).append(r)
+        groups.setdefault(round(float(r[by]), 9) if by == "size_ratio" else r[by], []).append(r)
     scatter = {c: scatter_factor(groups.values(), c) for c in columns}
     out = []
-    for ratio in sorted(groups):
-        runs = groups[ratio]
+    for key in (sorted(groups) if by == "size_ratio" else groups):
+        runs = groups[key]
         ok = [r for r in runs if r.get("status") == "ok"]
         # none steady: the fitted ones (fit_unsteady), still flagged not steady
         pool = ok or [r for r in runs if r.get("fitted")]
         row = {k: (math.nan if isinstance(v, (int, float)) and not isinstance(v, bool) else v)
                for k, v in runs[0].items() if k != "seed"}
+        row.update({by: runs[0][by]})
         row.update(size_ratio=float(runs[0]["size_ratio"]), n_runs=len(runs), n_realisations=len(pool),
                    steady=bool(ok), fitted=bool(pool), run=", ".join(str(r.get("run", "")) for r in runs))
         for c in _MEANS:

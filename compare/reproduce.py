@@ -730,7 +730,7 @@ def reproduce(preset="quick", out="reproduce", *, scheduler=None, workers=None, 
     Reproduction
     """
     from compare.presets import get_preset
-    from compare.realisations import combine_realisations
+    from compare.realisations import combine_realisations, describe_scatter
 
     t_start = time.perf_counter()
     preset = get_preset(preset)
@@ -750,10 +750,7 @@ def reproduce(preset="quick", out="reproduce", *, scheduler=None, workers=None, 
         write_table(run_rows, out_dir / "runs.csv", leading=("seed",))
         rows, scatter = combine_realisations(run_rows)
         extra.update(realisations=realisations, realisation_scatter=scatter, run_rows=run_rows)
-        sc = scatter["peclet"]
-        echo(f"reproduce: {realisations} realisations a ratio; their P_s scatter {sc['birge_ratio']:.3g}x "
-             f"their single-run intervals (chi^2 {sc['chi2']:.3g} on {sc['dof']} dof): the combined "
-             f"intervals are widened by {sc['factor']:.3g}")
+        echo(f"reproduce: {realisations} realisations a ratio; {describe_scatter(scatter)}")
     else:
         rows = [a.row for a in analyses.values()]
     saturation = {"full": fit_saturation_rows(rows, "peclet"), "dense": fit_saturation_rows(rows, "peclet_dense")}
@@ -812,7 +809,7 @@ def _report(rep, echo):
 
 
 def sweep(spec, out=None, *, preset=None, scheduler=None, workers=None, threads_per_run=None,
-          task=None, progress=True, fit_unsteady=False, extend=None, echo=print):
+          task=None, progress=True, fit_unsteady=False, extend=None, realisations=1, echo=print):
     """``segcal sweep SWEEP.toml``: run a list or grid of scenes and tabulate P_s for each.
 
     Parameters
@@ -825,11 +822,17 @@ def sweep(spec, out=None, *, preset=None, scheduler=None, workers=None, threads_
         Override the spec's base preset.
     extend : int, optional
         As :func:`reproduce`'s (default: the base preset's ``extend``).
+    realisations : int
+        Runs per point, seeds ``scene.seed``, ``scene.seed + 1``, ... (runs ``NAME-seedK``),
+        combined into the point's row as :func:`reproduce` combines a ratio's
+        (:func:`compare.realisations.combine_realisations`, the scatter factor pooled over the
+        points); ``runs.csv`` holds each run's row. A sweep over ``seed`` itself is refused.
 
     Writes ``out/results.csv`` (the swept fields first, then the columns of reproduce's
     table), ``out/results.json`` (the spec, every row and run with its scene) and the run
     directories under ``out/runs/``. Returns a :class:`Reproduction` (no figures).
     """
+    from compare.realisations import check_realisations, combine_realisations, describe_scatter
     from compare.sweep_spec import SweepSpec, load_spec
 
     t_start = time.perf_counter()
@@ -839,20 +842,39 @@ def sweep(spec, out=None, *, preset=None, scheduler=None, workers=None, threads_
         spec = spec.with_preset(preset)
     out_dir = Path(out if out is not None else spec.out)
     out_dir.mkdir(parents=True, exist_ok=True)
-    scenes = spec.scenes()
-    points = dict(zip(scenes, spec.points))
-    echo(f"sweep: {len(scenes)} runs ({spec.mode} over {', '.join(spec.fields)}), base preset "
+    if check_realisations(realisations) > 1 and "seed" in spec.fields:
+        raise ValueError("realisations: the sweep already sweeps seed; give one or the other")
+    point_scenes = spec.scenes()
+    points = dict(zip(point_scenes, spec.points))
+    if realisations == 1:
+        scenes, point_of = point_scenes, {name: name for name in point_scenes}
+    else:
+        scenes, point_of = {}, {}
+        for name, scene in point_scenes.items():
+            for seed in range(scene.seed, scene.seed + realisations):
+                scenes[f"{name}-seed{seed}"] = scene.replace(seed=seed)
+                point_of[f"{name}-seed{seed}"] = name
+    echo(f"sweep: {len(scenes)} runs ({spec.mode} over {', '.join(spec.fields)}"
+         f"{f', {realisations} realisations a point' if realisations > 1 else ''}), base preset "
          f"{spec.preset.name!r}")
     scenes, results, analyses, timings, extended = _run_extending(
         scenes, spec.preset, out_dir, extend=spec.preset.extend if extend is None else extend, task=task,
         scheduler=scheduler, workers=workers, threads_per_run=threads_per_run, progress=progress,
         fit_unsteady=fit_unsteady, echo=echo)
-    rows = []
-    for name, a in analyses.items():
-        rows.append({**points[name], **a.row})
+    extra = {"extended": extended} if extended is not None else {}
+    if realisations == 1:
+        rows = [{**points[name], **a.row} for name, a in analyses.items()]
+    else:
+        run_rows = [{**points[point_of[name]], "seed": scenes[name].seed, "point": point_of[name], **a.row}
+                    for name, a in analyses.items()]
+        write_table(run_rows, out_dir / "runs.csv", leading=(*spec.fields, "seed"))
+        combined, scatter = combine_realisations(
+            [{k: v for k, v in r.items() if k not in points[r["point"]]} for r in run_rows], by="point")
+        rows = [{**points[r["point"]], **r} for r in combined]
+        extra.update(realisations=realisations, realisation_scatter=scatter, run_rows=run_rows)
+        echo(f"sweep: {realisations} realisations a point; {describe_scatter(scatter)}")
     write_table(rows, out_dir / "results.csv", leading=spec.fields)
     rep = Reproduction(str(out_dir), rows, analyses, results, {}, {}, time.perf_counter() - t_start, timings)
-    _write_json(_record(rep, spec.preset, sweep=spec.to_dict(),
-                        **({"extended": extended} if extended is not None else {})), out_dir / "results.json")
+    _write_json(_record(rep, spec.preset, sweep=spec.to_dict(), **extra), out_dir / "results.json")
     echo(f"sweep: wrote {out_dir}/results.csv and results.json in {rep.wall_time:.0f} s")
     return rep

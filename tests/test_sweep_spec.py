@@ -138,3 +138,35 @@ def test_tiny_sweep_end_to_end(tmp_path):
     assert [r["scene"]["contact"]["mu"] for r in record["runs"]] == [0.3, 0.5]
     assert all(r["scene"]["seed"] == 3 for r in record["runs"])
     assert all(os.path.exists(os.path.join(r.run_dir, "profiles.nc")) for r in rep.runs)
+
+
+def test_tiny_sweep_with_realisations_combines_each_point(tmp_path):
+    from distributed import LocalCluster
+
+    from compare.reproduce import sweep
+
+    base = dem.Scene.tiny(1.5, n_small=40, t_end=0.04, time={"output_interval": 0.01, "checkpoint_interval": 0.04})
+    tiny = Preset("tiny", base, ratios=(1.5,), steady={"n_blocks": 4, "min_tail": 0.5}, n_blocks=1)
+    spec = parse_spec({"sweep": {"contact": {"mu": [0.3, 0.5]}}, "scene": {"seed": 3}}, preset=tiny)
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
+        rep = sweep(spec, tmp_path, scheduler=cluster.scheduler_address, progress=False, echo=lambda s: None,
+                    realisations=2, fit_unsteady=True)
+    runs = pd.read_csv(tmp_path / "runs.csv")
+    assert list(runs.columns[:2]) == ["contact.mu", "seed"]
+    assert list(runs["contact.mu"]) == [0.3, 0.3, 0.5, 0.5] and list(runs.seed) == [3, 4, 3, 4]
+    table = pd.read_csv(tmp_path / "results.csv")
+    assert list(table["contact.mu"]) == [0.3, 0.5] and list(table.n_runs) == [2, 2]
+    for mu, row in zip((0.3, 0.5), table.itertuples()):
+        own = runs[runs["contact.mu"] == mu]
+        fitted = own[own.fitted]
+        assert row.n_realisations == len(fitted)
+        if len(fitted):
+            assert row.peclet == pytest.approx(fitted.peclet.mean(), rel=1e-4)   # the csv keeps 6 digits
+    record = json.loads((tmp_path / "results.json").read_text())
+    assert record["realisations"] == 2 and len(record["run_rows"]) == 4
+    assert sorted(r["scene"]["seed"] for r in record["runs"]) == [3, 3, 4, 4]
+    assert len(rep.analyses) == 4
+    with pytest.raises(ValueError, match="already sweeps seed"):
+        sweep(parse_spec({"sweep": {"seed": [1, 2]}}, preset=tiny), tmp_path / "x", realisations=2)
+    with pytest.raises(ValueError, match="realisations = 0"):
+        sweep(spec, tmp_path / "y", realisations=0)
