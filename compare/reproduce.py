@@ -829,8 +829,10 @@ def sweep(spec, out=None, *, preset=None, scheduler=None, workers=None, threads_
         points); ``runs.csv`` holds each run's row. A sweep over ``seed`` itself is refused.
 
     Writes ``out/results.csv`` (the swept fields first, then the columns of reproduce's
-    table), ``out/results.json`` (the spec, every row and run with its scene) and the run
-    directories under ``out/runs/``. Returns a :class:`Reproduction` (no figures).
+    table), ``out/results.json`` (the spec, every row and run with its scene),
+    ``out/sweep_peclet.{png,pdf}`` (P_s against the swept field:
+    :mod:`compare.figures.sweep_peclet`) and the run directories under ``out/runs/``.
+    Returns a :class:`Reproduction` (its ``figures``: that plot's status).
     """
     from compare.realisations import check_realisations, combine_realisations, describe_scatter
     from compare.sweep_spec import SweepSpec, load_spec
@@ -874,7 +876,18 @@ def sweep(spec, out=None, *, preset=None, scheduler=None, workers=None, threads_
         extra.update(realisations=realisations, realisation_scatter=scatter, run_rows=run_rows)
         echo(f"sweep: {realisations} realisations a point; {describe_scatter(scatter)}")
     write_table(rows, out_dir / "results.csv", leading=spec.fields)
-    rep = Reproduction(str(out_dir), rows, analyses, results, {}, {}, time.perf_counter() - t_start, timings)
+    figures = {}
+    try:
+        import matplotlib.pyplot as plt
+
+        from compare.figures import sweep_peclet
+
+        plt.close(sweep_peclet.plot(rows, spec.fields, out_dir=out_dir))
+        figures[sweep_peclet.NAME] = "ok"
+    except Exception as err:  # noqa: BLE001 - the table stands without its plot
+        figures["sweep_peclet"] = f"failed: {type(err).__name__}: {err}"
+        echo(f"sweep: sweep_peclet not drawn: {type(err).__name__}: {err}")
+    rep = Reproduction(str(out_dir), rows, analyses, results, {}, figures, time.perf_counter() - t_start, timings)
     _write_json(_record(rep, spec.preset, sweep=spec.to_dict(), **extra), out_dir / "results.json")
     echo(f"sweep: wrote {out_dir}/results.csv and results.json in {rep.wall_time:.0f} s")
     return rep

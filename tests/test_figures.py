@@ -4,7 +4,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pytest
 
-from compare.figures import fig2_snapshots, fig3_com, fig4_profiles, fig5_volume_fractions, fig6_peclet
+from compare.figures import fig2_snapshots, fig3_com, fig4_profiles, fig5_volume_fractions, fig6_peclet, sweep_peclet
 from compare.figures.fig6_peclet import saturation
 from continuum import steady_profile
 
@@ -238,3 +238,36 @@ def test_fig6_bad_input():
                           "peclet_ci_high": [3.0]})
     with pytest.raises(ValueError, match="peclet"):
         fig6_peclet.plot({"size_ratio": [1.5]})
+
+
+def test_sweep_plot_one_series_per_other_field_value(tmp_path):
+    rows = [{"particles.size_ratio": r, "contact.mu": mu, "peclet": p, "peclet_ci_low": p - 1,
+             "peclet_ci_high": p + 0.5, "status": st}
+            for r, mu, p, st in [(2.0, 0.3, 9.5, "not steady, fitted"), (1.5, 0.3, 7.0, "ok"),
+                                 (1.5, 0.5, 6.0, "ok"), (2.0, 0.5, float("nan"), "not steady")]]
+    fig = sweep_peclet.plot(rows, ["particles.size_ratio", "contact.mu"], out_dir=tmp_path)
+    assert (tmp_path / "sweep_peclet.png").exists() and (tmp_path / "sweep_peclet.pdf").exists()
+    (ax,) = fig.axes
+    assert ax.get_xlabel() == "particles.size_ratio"
+    assert [c.get_label() for c in ax.containers] == ["mu = 0.3", "mu = 0.5 (1 without P_s)"]
+    line = ax.containers[0].lines[0]
+    assert list(line.get_xdata()) == [1.5, 2.0] and list(line.get_ydata()) == [7.0, 9.5]   # sorted by x
+    seg = ax.containers[0].lines[2][0].get_segments()
+    assert [tuple(s[:, 1]) for s in seg] == [(6.0, 7.5), (8.5, 10.0)]                     # the intervals
+    hollow = [ln for ln in ax.lines if ln.get_markerfacecolor() == "white" and len(ln.get_xdata())]
+    assert len(hollow) == 1 and list(hollow[0].get_xdata()) == [2.0]                        # not steady
+    plt.close(fig)
+
+
+def test_sweep_plot_categories_and_a_field_that_does_not_vary():
+    rows = [{"contact.model": m, "seed": 3, "peclet": p} for m, p in [("normal", 2.0), ("friction", 9.0)]]
+    fig = sweep_peclet.plot(rows, ["seed", "contact.model"])   # x: the first field that varies
+    (ax,) = fig.axes
+    assert ax.get_xlabel() == "contact.model"
+    assert [t.get_text() for t in ax.get_xticklabels()] == ["normal", "friction"]
+    assert [c.get_label() for c in ax.containers] == ["seed = 3"]
+    plt.close(fig)
+    with pytest.raises(ValueError, match="'contact.mu' is not a column"):
+        sweep_peclet.plot(rows, ["contact.mu"])
+    with pytest.raises(ValueError, match="rows: must not be empty"):
+        sweep_peclet.plot([], ["contact.mu"])

@@ -138,6 +138,7 @@ def test_tiny_sweep_end_to_end(tmp_path):
     assert [r["scene"]["contact"]["mu"] for r in record["runs"]] == [0.3, 0.5]
     assert all(r["scene"]["seed"] == 3 for r in record["runs"])
     assert all(os.path.exists(os.path.join(r.run_dir, "profiles.nc")) for r in rep.runs)
+    assert (tmp_path / "sweep_peclet.png").exists() and record["figures"] == {"sweep_peclet": "ok"}
 
 
 def test_tiny_sweep_with_realisations_combines_each_point(tmp_path):

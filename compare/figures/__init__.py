@@ -10,6 +10,7 @@ check what was drawn. See ``docs/figures.md`` for the inputs each one expects.
 ``fig4_profiles``         phi(zhat_f), the eq. (7) fit and its 95% band, several ratios
 ``fig5_volume_fractions`` volume fractions of small, large and all, s_d marked
 ``fig6_peclet``           P_s against 1/sigma, both scalings, eq. (13) fit, the paper's
+``sweep_peclet``          a sweep's P_s against its swept field (segcal sweep)
 ========================  ===========================================================
 """
 
@@ -19,6 +20,7 @@ from compare.figures import (  # noqa: F401
     fig4_profiles,
     fig5_volume_fractions,
     fig6_peclet,
+    sweep_peclet,
 )
 
-__all__ = ["fig2_snapshots", "fig3_com", "fig4_profiles", "fig5_volume_fractions", "fig6_peclet"]
+__all__ = ["fig2_snapshots", "fig3_com", "fig4_profiles", "fig5_volume_fractions", "fig6_peclet", "sweep_peclet"]

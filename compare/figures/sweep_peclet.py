@@ -1,0 +1,99 @@
+"""A sweep's P_s against its swept field (``segcal sweep``; not a figure of the paper).
+
+x: the first swept field that takes more than one value (numbers on a linear axis, anything
+else, e.g. ``contact.model``, as categories); one series per combination of the other swept
+fields; y: P_s of eq. (7) over the full depth with its 95% interval. Rows that are not steady
+but were fitted (``--fit-unsteady``) are drawn hollow; rows without a P_s are left out (the
+legend counts them).
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+
+import numpy as np
+
+from compare.figures._common import new_figure, save
+
+NAME = "sweep_peclet"
+
+
+def _short(field):
+    return field.split(".")[-1]
+
+
+def _is_number(v):
+    return isinstance(v, numbers.Real) and not isinstance(v, bool)
+
+
+def plot(rows, fields, *, out_dir=None, title=None):
+    """Draw P_s against the swept field.
+
+    Parameters
+    ----------
+    rows : sequence of Mapping
+        One per sweep point (results.csv rows): the swept fields by full name, ``peclet``,
+        optional ``peclet_ci_low``, ``peclet_ci_high``, ``status``.
+    fields : sequence of str
+        The swept fields (full names), in file order.
+    out_dir : str or path, optional
+        Write ``sweep_peclet.png`` and ``.pdf`` there.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One axes; one error-bar container per series (label: the other fields' values, or
+        ``"P_s"`` for one series), in order of first appearance.
+    """
+    rows = list(rows)
+    fields = list(fields)
+    if not rows:
+        raise ValueError("rows: must not be empty")
+    if not fields:
+        raise ValueError("fields: must name at least one swept field")
+    for f in fields:
+        if any(f not in r for r in rows):
+            raise ValueError(f"fields: {f!r} is not a column of every row")
+    varying = [f for f in fields if len({repr(r[f]) for r in rows}) > 1]
+    x_field = varying[0] if varying else fields[0]
+    others = [f for f in fields if f != x_field]
+    numeric = all(_is_number(r[x_field]) for r in rows)
+    categories = list(dict.fromkeys(repr(r[x_field]) for r in rows))
+
+    def x_of(r):
+        return float(r[x_field]) if numeric else float(categories.index(repr(r[x_field])))
+
+    series = {}
+    for r in rows:
+        key = tuple((f, r[f]) for f in others)
+        series.setdefault(key, []).append(r)
+
+    fig, (ax,) = new_figure(1, panel_size=(5.0, 3.6))
+    for n, (key, members) in enumerate(series.items()):
+        colour = f"C{n % 10}"
+        label = ", ".join(f"{_short(f)} = {v}" for f, v in key) or "P_s"
+        have = sorted((r for r in members if math.isfinite(float(r.get("peclet", math.nan)))), key=x_of)
+        if len(have) < len(members):
+            label += f" ({len(members) - len(have)} without P_s)"
+        x = np.array([x_of(r) for r in have])
+        y = np.array([float(r["peclet"]) for r in have])
+        lo = np.array([float(r.get("peclet_ci_low", math.nan)) for r in have])
+        hi = np.array([float(r.get("peclet_ci_high", math.nan)) for r in have])
+        ax.errorbar(x, y, yerr=np.vstack([np.nan_to_num(y - lo), np.nan_to_num(hi - y)]).reshape(2, -1),
+                    fmt="-" if numeric else "none", color=colour, capsize=3, label=label)
+        steady = np.array([r.get("status", "ok") == "ok" for r in have], dtype=bool)
+        ax.plot(x[steady], y[steady], "o", color=colour, ms=5)
+        ax.plot(x[~steady], y[~steady], "o", mfc="white", mec=colour, ms=5)
+    if not numeric:
+        ax.set_xticks(range(len(categories)), [c.strip("'\"") for c in categories])
+    ax.set_xlabel(x_field)
+    ax.set_ylabel(r"$P_s$ (eq. 7, full depth)")
+    ax.set_ylim(bottom=0)
+    hollow = any(r.get("status", "ok") != "ok" for r in rows)
+    ax.set_title(title or f"P_s against {_short(x_field)}" + (" (hollow: not steady)" if hollow else ""),
+                 fontsize=9)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    save(fig, out_dir, NAME)
+    return fig
