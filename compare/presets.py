@@ -164,12 +164,9 @@ class Preset:
         ``realisations`` > 1: that many runs per ratio, seeds ``base.seed``, ``base.seed + 1``,
         ... (``{"ratio1.1-seed0": ..., "ratio1.1-seed1": ...}``; see compare.realisations).
         """
-        from compare.realisations import check_realisations
+        from compare.realisations import realisation_scenes
 
-        if check_realisations(realisations) == 1:
-            return {run_name(r): self.scene(r) for r in self.ratios}
-        seeds = [self.base.seed + k for k in range(realisations)]
-        return {f"{run_name(r)}-seed{s}": self.scene(r).replace(seed=s) for r in self.ratios for s in seeds}
+        return realisation_scenes({run_name(r): self.scene(r) for r in self.ratios}, realisations)
 
     def replace(self, **changes) -> "Preset":
         """A copy with some attributes changed (``base`` may be a dict of Scene parts)."""

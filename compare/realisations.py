@@ -23,7 +23,7 @@ import math
 
 import numpy as np
 
-__all__ = ["check_realisations", "combine_realisations", "describe_scatter", "scatter_factor"]
+__all__ = ["check_realisations", "combine_realisations", "describe_scatter", "realisation_scenes", "scatter_factor"]
 
 #: The P_s columns combined: (value, its standard error, the interval's ends).
 _SCALINGS = {"peclet": ("peclet", "peclet_stderr", "peclet_ci_low", "peclet_ci_high"),
@@ -39,6 +39,15 @@ def check_realisations(realisations):
     if isinstance(realisations, bool) or not isinstance(realisations, int) or realisations < 1:
         raise ValueError(f"realisations = {realisations!r}: must be an integer >= 1")
     return realisations
+
+
+def realisation_scenes(scenes, realisations):
+    """``{name: scene}`` -> each scene ``realisations`` times, seeds ``scene.seed`` ..
+    ``scene.seed + realisations - 1``, named ``NAME-seedK`` (the scenes as they are for 1)."""
+    if check_realisations(realisations) == 1:
+        return dict(scenes)
+    return {f"{name}-seed{s}": scene.replace(seed=s) for name, scene in scenes.items()
+            for s in range(scene.seed, scene.seed + realisations)}
 
 
 def describe_scatter(scatter, column="peclet"):

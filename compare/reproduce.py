@@ -834,7 +834,7 @@ def sweep(spec, out=None, *, preset=None, scheduler=None, workers=None, threads_
     :mod:`compare.figures.sweep_peclet`) and the run directories under ``out/runs/``.
     Returns a :class:`Reproduction` (its ``figures``: that plot's status).
     """
-    from compare.realisations import check_realisations, combine_realisations, describe_scatter
+    from compare.realisations import check_realisations, combine_realisations, describe_scatter, realisation_scenes
     from compare.sweep_spec import SweepSpec, load_spec
 
     t_start = time.perf_counter()
@@ -848,14 +848,9 @@ def sweep(spec, out=None, *, preset=None, scheduler=None, workers=None, threads_
         raise ValueError("realisations: the sweep already sweeps seed; give one or the other")
     point_scenes = spec.scenes()
     points = dict(zip(point_scenes, spec.points))
-    if realisations == 1:
-        scenes, point_of = point_scenes, {name: name for name in point_scenes}
-    else:
-        scenes, point_of = {}, {}
-        for name, scene in point_scenes.items():
-            for seed in range(scene.seed, scene.seed + realisations):
-                scenes[f"{name}-seed{seed}"] = scene.replace(seed=seed)
-                point_of[f"{name}-seed{seed}"] = name
+    scenes = realisation_scenes(point_scenes, realisations)
+    point_of = {run: name for name, scene in point_scenes.items()
+                for run in realisation_scenes({name: scene}, realisations)}
     echo(f"sweep: {len(scenes)} runs ({spec.mode} over {', '.join(spec.fields)}"
          f"{f', {realisations} realisations a point' if realisations > 1 else ''}), base preset "
          f"{spec.preset.name!r}")

@@ -183,10 +183,9 @@ def test_preset_realisations_are_named_by_seed(tiny_preset):
         tiny_preset.scenes(0)
 
 
-def test_extend_carries_the_unsteady_runs_further(tmp_path, tiny_preset, scheduler, monkeypatch):
+def test_extend_carries_the_unsteady_runs_further(tmp_path, tiny_preset, scheduler):
     """--extend: a run that is not steady is continued 1.5x further from its checkpoint (same
     directory) and analysed again; a steady one is left as it is."""
-    monkeypatch.setattr(R, "ARRESTED_SPEED", 0.0)   # the tiny chutes have barely started to flow
     kw = dict(scheduler=scheduler, progress=False, fit_unsteady=True, render=False, echo=lambda s: None)
     preset = tiny_preset.replace(t_end_by_ratio={1.5: 0.04})   # too short to judge: not steady
     plain = R.reproduce(preset, tmp_path / "plain", **kw)
