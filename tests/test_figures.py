@@ -257,6 +257,14 @@ def test_sweep_plot_one_series_per_other_field_value(tmp_path):
     hollow = [ln for ln in ax.lines if ln.get_markerfacecolor() == "white" and len(ln.get_xdata())]
     assert len(hollow) == 1 and list(hollow[0].get_xdata()) == [2.0]                        # not steady
     plt.close(fig)
+    rows[3]["status"] = "arrested"   # a flow that stopped: a cross on the axis, not "without P_s"
+    fig = sweep_peclet.plot(rows, ["particles.size_ratio", "contact.mu"])
+    (ax,) = fig.axes
+    assert [c.get_label() for c in ax.containers] == ["mu = 0.3", "mu = 0.5"]
+    crosses = [ln for ln in ax.lines if ln.get_marker() == "x"]
+    assert len(crosses) == 1 and list(crosses[0].get_xdata()) == [2.0] and list(crosses[0].get_ydata()) == [0.0]
+    assert "x: flow arrested" in ax.get_title()
+    plt.close(fig)
 
 
 def test_sweep_plot_categories_and_a_field_that_does_not_vary():

@@ -3,8 +3,9 @@
 x: the first swept field that takes more than one value (numbers on a linear axis, anything
 else, e.g. ``contact.model``, as categories); one series per combination of the other swept
 fields; y: P_s of eq. (7) over the full depth with its 95% interval. Rows that are not steady
-but were fitted (``--fit-unsteady``) are drawn hollow; rows without a P_s are left out (the
-legend counts them).
+but were fitted (``--fit-unsteady``, or a point some of whose realisations were not steady)
+are drawn hollow; a flow that stopped (``status`` "arrested") is a cross on the x axis; other
+rows without a P_s are left out (the legend counts them).
 """
 
 from __future__ import annotations
@@ -74,8 +75,12 @@ def plot(rows, fields, *, out_dir=None, title=None):
         colour = f"C{n % 10}"
         label = ", ".join(f"{_short(f)} = {v}" for f, v in key) or "P_s"
         have = sorted((r for r in members if math.isfinite(float(r.get("peclet", math.nan)))), key=x_of)
-        if len(have) < len(members):
-            label += f" ({len(members) - len(have)} without P_s)"
+        stopped = [r for r in members if r not in have and str(r.get("status", "")).startswith("arrested")]
+        if len(have) + len(stopped) < len(members):
+            label += f" ({len(members) - len(have) - len(stopped)} without P_s)"
+        if stopped:   # a flow that stopped has no P_s: marked on the axis
+            ax.plot([x_of(r) for r in stopped], [0.0] * len(stopped), "x", color=colour, ms=8, mew=2,
+                    clip_on=False, zorder=4)
         x = np.array([x_of(r) for r in have])
         y = np.array([float(r["peclet"]) for r in have])
         lo = np.array([float(r.get("peclet_ci_low", math.nan)) for r in have])
@@ -90,9 +95,10 @@ def plot(rows, fields, *, out_dir=None, title=None):
     ax.set_xlabel(x_field)
     ax.set_ylabel(r"$P_s$ (eq. 7, full depth)")
     ax.set_ylim(bottom=0)
-    hollow = any(r.get("status", "ok") != "ok" for r in rows)
-    ax.set_title(title or f"P_s against {_short(x_field)}" + (" (hollow: not steady)" if hollow else ""),
-                 fontsize=9)
+    hollow = any(r.get("status", "ok") != "ok" and math.isfinite(float(r.get("peclet", math.nan))) for r in rows)
+    stopped = any(str(r.get("status", "")).startswith("arrested") for r in rows)
+    keys = "; ".join(k for k, on in (("hollow: not steady", hollow), ("x: flow arrested", stopped)) if on)
+    ax.set_title(title or f"P_s against {_short(x_field)}" + (f" ({keys})" if keys else ""), fontsize=9)
     ax.legend(fontsize=7)
     fig.tight_layout()
     save(fig, out_dir, NAME)
