@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["reproduce", "sweep", "run_task", "analyse_profiles", "analyse_run", "run_end", "needs_longer",
-           "write_figures", "write_table", "Reproduction", "RunAnalysis", "RESULT_COLUMNS", "EXTRA_COLUMNS"]
+           "saturation_by", "write_figures", "write_table", "Reproduction", "RunAnalysis", "RESULT_COLUMNS", "EXTRA_COLUMNS"]
 
 #: The columns of results.csv the issue fixes, in order.
 RESULT_COLUMNS = ("size_ratio", "peclet", "peclet_ci_low", "peclet_ci_high", "peclet_dense",
@@ -305,6 +305,27 @@ def fit_saturation_rows(rows, column="peclet"):
         out["note"] = (f"k not identified: the data bound k only to [{sat.ci95_k[0]:.3g}, "
                        f"{sat.ci95_k[1]:.3g}] (the plateau or the initial slope alone was sampled)")
     return out
+
+
+def saturation_by(rows, fields, column="peclet"):
+    """Eq. (13) (:func:`fit_saturation_rows`) for each combination of ``fields``' values among
+    ``rows`` (a sweep over the size ratio and other fields): a list of dicts, each with
+    ``series`` (``{field: value}``), in order of first appearance."""
+    groups = {}
+    for r in rows:
+        groups.setdefault(tuple(r[f] for f in fields), []).append(r)
+    return [{"series": dict(zip(fields, key)), **fit_saturation_rows(group, column)}
+            for key, group in groups.items()]
+
+
+def _describe_saturation(sat):
+    where = ", ".join(f"{k.split('.')[-1]} = {v}" for k, v in sat["series"].items())
+    head = f"eq. (13){' for ' + where if where else ''}"
+    if "P_max" not in sat:
+        return f"{head}: {sat.get('note', 'not fitted')}"
+    return (f"{head}: P_max = {sat['P_max']:.3g} [{sat['P_max_ci95'][0]:.3g}, {sat['P_max_ci95'][1]:.3g}], "
+            f"k = {sat['k']:.3g} [{sat['k_ci95'][0]:.3g}, {sat['k_ci95'][1]:.3g}] ({sat['n_ratios']} ratios)"
+            + ("" if sat.get("k_identified", True) else "; k not identified"))
 
 
 # ----------------------------------------------------------------------------- figures
@@ -831,7 +852,10 @@ def sweep(spec, out=None, *, preset=None, scheduler=None, workers=None, threads_
     Writes ``out/results.csv`` (the swept fields first, then the columns of reproduce's
     table), ``out/results.json`` (the spec, every row and run with its scene),
     ``out/sweep_peclet.{png,pdf}`` (P_s against the swept field:
-    :mod:`compare.figures.sweep_peclet`) and the run directories under ``out/runs/``.
+    :mod:`compare.figures.sweep_peclet`) and the run directories under ``out/runs/``. A sweep
+    over the size ratio also fits eq. (13) for each combination of the other fields
+    (:func:`saturation_by`; results.json ``saturation_by``; dashed curves in the plot when the
+    size ratio is its x).
     Returns a :class:`Reproduction` (its ``figures``: that plot's status).
     """
     from compare.realisations import check_realisations, combine_realisations, describe_scatter, realisation_scenes
@@ -871,13 +895,19 @@ def sweep(spec, out=None, *, preset=None, scheduler=None, workers=None, threads_
         extra.update(realisations=realisations, realisation_scatter=scatter, run_rows=run_rows)
         echo(f"sweep: {realisations} realisations a point; {describe_scatter(scatter)}")
     write_table(rows, out_dir / "results.csv", leading=spec.fields)
+    by_ratio = None
+    if "particles.size_ratio" in spec.fields:
+        by_ratio = saturation_by(rows, [f for f in spec.fields if f != "particles.size_ratio"])
+        extra["saturation_by"] = by_ratio
+        for sat in by_ratio:
+            echo(f"sweep: {_describe_saturation(sat)}")
     figures = {}
     try:
         import matplotlib.pyplot as plt
 
         from compare.figures import sweep_peclet
 
-        plt.close(sweep_peclet.plot(rows, spec.fields, out_dir=out_dir))
+        plt.close(sweep_peclet.plot(rows, spec.fields, fits=by_ratio, out_dir=out_dir))
         figures[sweep_peclet.NAME] = "ok"
     except Exception as err:  # noqa: BLE001 - the table stands without its plot
         figures["sweep_peclet"] = f"failed: {type(err).__name__}: {err}"

@@ -279,3 +279,17 @@ def test_sweep_plot_categories_and_a_field_that_does_not_vary():
         sweep_peclet.plot(rows, ["contact.mu"])
     with pytest.raises(ValueError, match="rows: must not be empty"):
         sweep_peclet.plot([], ["contact.mu"])
+
+
+def test_sweep_plot_draws_each_series_eq13_fit():
+    rows = [{"particles.size_ratio": r, "contact.mu": mu, "peclet": float(saturation(r, p, 5.0))}
+            for mu, p in ((0.3, 6.0), (0.5, 8.0)) for r in (1.2, 1.5, 2.0)]
+    fits = [{"series": {"contact.mu": 0.3}, "P_max": 6.0, "k": 5.0},
+            {"series": {"contact.mu": 0.5}, "note": "not fitted"}]
+    fig = sweep_peclet.plot(rows, ["particles.size_ratio", "contact.mu"], fits=fits)
+    (ax,) = fig.axes
+    dashed = [ln for ln in ax.lines if ln.get_linestyle() == "--"]
+    assert len(dashed) == 1 and dashed[0].get_label().startswith("eq. (13): P_max 6")
+    x, y = dashed[0].get_data()
+    assert np.allclose(y, saturation(x, 6.0, 5.0)) and x[0] == 1.0
+    plt.close(fig)

@@ -311,3 +311,23 @@ def test_the_window_halves_flag_a_creeping_profile(preset, analyses):
     assert a.row["status"] == "ok"                       # the centres of mass are steady ...
     assert a.row["peclet_halves_z"] < -R.HALVES_Z_NOTE   # ... but the second half's P_s is higher
     assert "creeping" in a.row["note"]
+
+
+def test_saturation_by_fits_eq13_per_series():
+    from compare.figures.fig6_peclet import saturation
+
+    rows = []
+    for mu, p_max in ((0.3, 6.0), (0.5, 9.0)):
+        for r in (1.1, 1.3, 1.5, 1.7, 2.0):
+            p = float(saturation(r, p_max, 4.0))
+            rows.append({"contact.mu": mu, "size_ratio": r, "peclet": p, "peclet_stderr": 0.05 * p,
+                         "peclet_ci_low": 0.9 * p, "peclet_ci_high": 1.1 * p, "steady": True})
+    rows.append({"contact.mu": 0.8, "size_ratio": 1.5, "peclet": 5.0, "peclet_stderr": 0.2,
+                 "peclet_ci_low": 4.6, "peclet_ci_high": 5.4, "steady": True})
+    out = R.saturation_by(rows, ["contact.mu"])
+    assert [s["series"] for s in out] == [{"contact.mu": 0.3}, {"contact.mu": 0.5}, {"contact.mu": 0.8}]
+    assert out[0]["P_max"] == pytest.approx(6.0, rel=1e-6) and out[1]["P_max"] == pytest.approx(9.0, rel=1e-6)
+    assert out[0]["k"] == pytest.approx(4.0, rel=1e-6) and out[0]["n_ratios"] == 5
+    assert "P_max" not in out[2] and "need 3" in out[2]["note"]
+    assert "mu = 0.3: P_max = 6" in R._describe_saturation(out[0])
+    assert R._describe_saturation(out[2]).endswith("need 3")

@@ -16,6 +16,7 @@ import numbers
 import numpy as np
 
 from compare.figures._common import new_figure, save
+from compare.figures.fig6_peclet import saturation
 
 NAME = "sweep_peclet"
 
@@ -28,7 +29,16 @@ def _is_number(v):
     return isinstance(v, numbers.Real) and not isinstance(v, bool)
 
 
-def plot(rows, fields, *, out_dir=None, title=None):
+def _fit_of(fits, key):
+    """The fit among ``fits`` whose fields match a series key ((field, value), ...), if any."""
+    for fit in fits or ():
+        if all(fit.get("series", {}).get(f) == v for f, v in key) and all(math.isfinite(float(fit.get(c, math.nan)))
+                                                          for c in ("P_max", "k")):
+            return fit
+    return None
+
+
+def plot(rows, fields, *, fits=None, out_dir=None, title=None):
     """Draw P_s against the swept field.
 
     Parameters
@@ -38,6 +48,11 @@ def plot(rows, fields, *, out_dir=None, title=None):
         optional ``peclet_ci_low``, ``peclet_ci_high``, ``status``.
     fields : sequence of str
         The swept fields (full names), in file order.
+    fits : sequence of Mapping, optional
+        Eq. (13) fits (:func:`compare.reproduce.saturation_by`), each with ``series``
+        (``{field: value}`` of the fields other than ``particles.size_ratio``) and ``P_max``,
+        ``k`` (those without are skipped): a dashed curve on their series when x is the size
+        ratio.
     out_dir : str or path, optional
         Write ``sweep_peclet.png`` and ``.pdf`` there.
 
@@ -90,6 +105,11 @@ def plot(rows, fields, *, out_dir=None, title=None):
         steady = np.array([r.get("status", "ok") == "ok" for r in have], dtype=bool)
         ax.plot(x[steady], y[steady], "o", color=colour, ms=5)
         ax.plot(x[~steady], y[~steady], "o", mfc="white", mec=colour, ms=5)
+        fit = _fit_of(fits, key) if x_field == "particles.size_ratio" and numeric else None
+        if fit is not None:
+            ratio = np.linspace(1.0, max(2.0, max(x_of(r) for r in members)) + 0.05, 200)
+            ax.plot(ratio, saturation(ratio, fit["P_max"], fit["k"]), "--", color=colour, lw=1,
+                    label=f"eq. (13): P_max {fit['P_max']:.3g}, k {fit['k']:.3g}")
     if not numeric:
         ax.set_xticks(range(len(categories)), [c.strip("'\"") for c in categories])
     ax.set_xlabel(x_field)
