@@ -117,7 +117,8 @@ def plot(rows, fields, *, fits=None, out_dir=None, title=None):
     ax.set_ylim(bottom=0)
     hollow = any(r.get("status", "ok") != "ok" and math.isfinite(float(r.get("peclet", math.nan))) for r in rows)
     stopped = any(str(r.get("status", "")).startswith("arrested") for r in rows)
-    keys = "; ".join(k for k, on in (("hollow: not steady", hollow), ("x: flow arrested", stopped)) if on)
+    keys = "; ".join(k for k, on in (("hollow: not steady, or not every realisation", hollow),
+                                     ("x: flow arrested", stopped)) if on)
     ax.set_title(title or f"P_s against {_short(x_field)}" + (f" ({keys})" if keys else ""), fontsize=9)
     ax.legend(fontsize=7)
     fig.tight_layout()
