@@ -86,6 +86,7 @@ def plot(rows, fields, *, fits=None, out_dir=None, title=None):
         series.setdefault(key, []).append(r)
 
     fig, (ax,) = new_figure(1, panel_size=(5.0, 3.6))
+    handles = []   # each series, then its fit
     for n, (key, members) in enumerate(series.items()):
         colour = f"C{n % 10}"
         label = ", ".join(f"{_short(f)} = {v}" for f, v in key) or "P_s"
@@ -100,16 +101,16 @@ def plot(rows, fields, *, fits=None, out_dir=None, title=None):
         y = np.array([float(r["peclet"]) for r in have])
         lo = np.array([float(r.get("peclet_ci_low", math.nan)) for r in have])
         hi = np.array([float(r.get("peclet_ci_high", math.nan)) for r in have])
-        ax.errorbar(x, y, yerr=np.vstack([np.nan_to_num(y - lo), np.nan_to_num(hi - y)]).reshape(2, -1),
-                    fmt="-" if numeric else "none", color=colour, capsize=3, label=label)
+        handles.append(ax.errorbar(x, y, yerr=np.vstack([np.nan_to_num(y - lo), np.nan_to_num(hi - y)]).reshape(2, -1),
+                                   fmt="-" if numeric else "none", color=colour, capsize=3, label=label))
         steady = np.array([r.get("status", "ok") == "ok" for r in have], dtype=bool)
         ax.plot(x[steady], y[steady], "o", color=colour, ms=5)
         ax.plot(x[~steady], y[~steady], "o", mfc="white", mec=colour, ms=5)
         fit = _fit_of(fits, key) if x_field == "particles.size_ratio" and numeric else None
         if fit is not None:
             ratio = np.linspace(1.0, max(2.0, max(x_of(r) for r in members)) + 0.05, 200)
-            ax.plot(ratio, saturation(ratio, fit["P_max"], fit["k"]), "--", color=colour, lw=1,
-                    label=f"eq. (13): P_max {fit['P_max']:.3g}, k {fit['k']:.3g}")
+            handles += ax.plot(ratio, saturation(ratio, fit["P_max"], fit["k"]), "--", color=colour, lw=1,
+                               label=f"eq. (13): P_max {fit['P_max']:.3g}, k {fit['k']:.3g}")
     if not numeric:
         ax.set_xticks(range(len(categories)), [c.strip("'\"") for c in categories])
     ax.set_xlabel(x_field)
@@ -120,7 +121,7 @@ def plot(rows, fields, *, fits=None, out_dir=None, title=None):
     keys = "; ".join(k for k, on in (("hollow: not steady, or not every realisation", hollow),
                                      ("x: flow arrested", stopped)) if on)
     ax.set_title(title or f"P_s against {_short(x_field)}" + (f" ({keys})" if keys else ""), fontsize=9)
-    ax.legend(fontsize=7)
+    ax.legend(handles=handles, fontsize=7)
     fig.tight_layout()
     save(fig, out_dir, NAME)
     return fig
