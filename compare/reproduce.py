@@ -866,10 +866,10 @@ def sweep(spec, out=None, *, preset=None, scheduler=None, workers=None, threads_
         spec = load_spec(spec, preset=preset)
     elif preset is not None:
         spec = spec.with_preset(preset)
-    out_dir = Path(out if out is not None else spec.out)
-    out_dir.mkdir(parents=True, exist_ok=True)
     if check_realisations(realisations) > 1 and "seed" in spec.fields:
         raise ValueError("realisations: the sweep already sweeps seed; give one or the other")
+    out_dir = Path(out if out is not None else spec.out)
+    out_dir.mkdir(parents=True, exist_ok=True)
     point_scenes = spec.scenes()
     points = dict(zip(point_scenes, spec.points))
     scenes = realisation_scenes(point_scenes, realisations)

@@ -113,6 +113,13 @@ def test_file_and_cli_dry_run(tmp_path, capsys, monkeypatch):
     assert main(["sweep", str(path), "--dry-run"]) == 0
     out = capsys.readouterr().out
     assert "4 runs (grid)" in out and "contact.mu=0.5" in out
+    assert main(["sweep", str(path), "--dry-run", "--realisations", "3"]) == 0
+    assert "4 runs x 3 realisations (grid)" in capsys.readouterr().out
+    monkeypatch.chdir(tmp_path)
+    seeds = tmp_path / "seeds.toml"
+    seeds.write_text("[sweep]\nseed = [0, 1]\n")
+    assert main(["sweep", str(seeds), "--realisations", "2"]) == 2   # refused before anything runs
+    assert "already sweeps seed" in capsys.readouterr().err and not (tmp_path / "sweep-seeds").exists()
     path.write_text("[sweep]\ncontact.muu = [0.3]\n")
     assert main(["sweep", str(path)]) == 2
     assert "sweep.contact.muu" in capsys.readouterr().err
