@@ -289,6 +289,23 @@ def _paper_depth_box20():
         "on 2 cores"))
 
 
+def _depth14_box20():
+    # quick's chute 14 d_s deep (800 small particles) in a 20 x 5 d_s box, quick's run lengths
+    # and extension (docs/trade.md, "P_s against the depth"): P_s stops changing with depth by
+    # ~14 d_s (400 and 500 small in the 10 d_s box within 4% of 600 at ratios 1.5 and 2.0),
+    # and the 20 d_s box takes away most of the 10 d_s box's offset from the paper's box.
+    # Measured once (one seed): all ten steady at these lengths, none extended, 17 min 10 s on
+    # 2 cores; 0.97-1.13 of paper-depth-box20 (mean 1.065), 0.92-1.07 of the paper's eq. (13),
+    # eq. (13) P_max 7.71, k 4.38.
+    q = _quick()
+    base = q.base.replace(particles={"n_small": 800}, box={"length": 20.0})
+    return q.replace(name="depth14-box20", base=base, summary=(
+        "depth14-box20 (docs/trade.md, 'P_s against the depth'): quick's chute (caption law at t_c "
+        "0.02, dt = t_c/10, mixed start) 14 d_s deep in a 20 x 5 d_s box, 800 small particles, quick's "
+        "run lengths t = 1000 (ratios 1.7-2.0) to 4000 (1.1) and its one extension; ~17 min on 2 "
+        "cores, P_s within 0.97-1.13 of paper-depth-box20 (one set)"))
+
+
 def _paper():
     import dem
 
@@ -312,8 +329,8 @@ def _paper_as_run():
         snapshot_times=(1.0, 5.0, 60.0), t_end_by_ratio=PAPER_DEPTH_T_END)
 
 
-_FACTORIES = {"quick": _quick, "paper-depth": _paper_depth, "paper-depth-box20": _paper_depth_box20,
-              "paper": _paper, "paper-as-run": _paper_as_run}
+_FACTORIES = {"quick": _quick, "depth14-box20": _depth14_box20, "paper-depth": _paper_depth,
+              "paper-depth-box20": _paper_depth_box20, "paper": _paper, "paper-as-run": _paper_as_run}
 PRESETS = tuple(_FACTORIES)
 
 
@@ -323,8 +340,8 @@ def preset_names() -> tuple:
 
 
 def get_preset(name) -> Preset:
-    """The preset called ``name`` (``quick``, ``paper-depth``, ``paper-depth-box20``, ``paper``,
-    ``paper-as-run``); a Preset is returned as is."""
+    """The preset called ``name`` (``quick``, ``depth14-box20``, ``paper-depth``,
+    ``paper-depth-box20``, ``paper``, ``paper-as-run``); a Preset is returned as is."""
     if isinstance(name, Preset):
         return name
     key = str(name).replace("_", "-")

@@ -148,9 +148,10 @@ def _write_marker(run_dir, scene, result):
     os.replace(tmp, os.path.join(run_dir, MARKER))
 
 
-def _finished(run_dir, scene):
-    """The RunResult stored by a finished run of this scene by this engine that went at least
-    to the scene's t_end, or None."""
+def _finished(run_dir, scene, name):
+    """The RunResult (named ``name``: a directory copied under another run's name keeps the
+    name it was made under in its marker) stored by a finished run of this scene by this
+    engine that went at least to the scene's t_end, or None."""
     path = os.path.join(run_dir, MARKER)
     if not os.path.exists(path):
         return None
@@ -162,7 +163,7 @@ def _finished(run_dir, scene):
     if (record.get("key") != scene_key(scene) or record.get("engine_version") != _engine_version()
             or not record.get("ok") or not record.get("t_end", -1.0) >= scene.time.t_end - 0.5 * scene.dt):
         return None
-    return RunResult(record["name"], run_dir, True, value=record.get("value"), reused=True)
+    return RunResult(name, run_dir, True, value=record.get("value"), reused=True)
 
 
 def _named(scenes):
@@ -252,7 +253,7 @@ def run_sweep(scenes, out_dir, *, task=simulate_task, scheduler=None, workers=No
     results, todo = {}, []
     for name, dirname, scene in named:
         run_dir = str(out_dir / dirname)
-        done = _finished(run_dir, scene) if reuse else None
+        done = _finished(run_dir, scene, name) if reuse else None
         if done is not None:
             results[name] = done
         else:

@@ -48,7 +48,11 @@ def test_all_reused_starts_no_cluster(tmp_path, scenes, monkeypatch):
     monkeypatch.setattr(sweep, "_submit_all", lambda *a, **k: pytest.fail("submitted"))
     (result,) = run_sweep({"a": scene}, tmp_path)
     assert result.reused and result.value == {"t": 1.0}
-    assert sweep._finished(str(run_dir), scenes["b"]) is None  # another scene's marker does not count
+    assert sweep._finished(str(run_dir), scenes["b"], "b") is None  # another scene's marker does not count
+    # a finished run copied under another name is reused under the name asked for
+    os.rename(run_dir, tmp_path / f"copy-{scene_key(scene)}")
+    (copied,) = run_sweep({"copy": scene}, tmp_path)
+    assert copied.reused and copied.name == "copy" and copied.value == {"t": 1.0}
 
 
 @pytest.mark.parametrize("kwargs, match", [
