@@ -148,9 +148,9 @@ def _write_marker(run_dir, scene, result):
     os.replace(tmp, os.path.join(run_dir, MARKER))
 
 
-def _finished(run_dir, scene, name):
-    """The RunResult (named ``name``: a directory copied under another run's name keeps the
-    name it was made under in its marker) stored by a finished run of this scene by this
+def _finished(run_dir, scene, name=None):
+    """The RunResult (named ``name`` when given: a directory copied under another run's name
+    keeps the name it was made under in its marker) stored by a finished run of this scene by this
     engine that went at least to the scene's t_end, or None."""
     path = os.path.join(run_dir, MARKER)
     if not os.path.exists(path):
@@ -163,7 +163,8 @@ def _finished(run_dir, scene, name):
     if (record.get("key") != scene_key(scene) or record.get("engine_version") != _engine_version()
             or not record.get("ok") or not record.get("t_end", -1.0) >= scene.time.t_end - 0.5 * scene.dt):
         return None
-    return RunResult(name, run_dir, True, value=record.get("value"), reused=True)
+    return RunResult(record["name"] if name is None else name, run_dir, True, value=record.get("value"),
+                     reused=True)
 
 
 def _named(scenes):
