@@ -689,6 +689,11 @@ def _run_extending(scenes, preset, out_dir, *, extend, echo, **kw):
     lengths = {name: [s.time.t_end] for name, s in scenes.items()}
     results, analyses, timings = {}, {}, {}
     todo = dict(scenes)
+    if kw.get("threads_per_run") is None and extend:
+        # later rounds carry on with the first round's threads (a round of one run would get
+        # every core, and other bytes than a run made that long at once)
+        kw["threads_per_run"] = max(1, (os.cpu_count() or 1) // (kw.get("workers") or
+                                                                 min(os.cpu_count() or 1, len(scenes))))
     for round_ in range(extend + 1):
         done, analysed, spent = _run_and_analyse(todo, preset, out_dir, echo=echo,
                                                  ratio_of=lambda s: s.particles.size_ratio, **kw)

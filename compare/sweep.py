@@ -226,7 +226,9 @@ def run_sweep(scenes, out_dir, *, task=simulate_task, scheduler=None, workers=No
     workers : int, optional
         LocalCluster worker processes, >= 1 (default: min(cores, runs to do)).
     threads_per_run : int, optional
-        Numba threads per run, >= 1 (default: cores // workers, at least 1).
+        Numba threads per run, >= 1 (default: cores // workers, at least 1, with ``workers``
+        defaulting to min(cores, number of scenes): all the scenes, reused ones too, so a run
+        resumed alone keeps the thread count, and the bytes, it had in the whole sweep).
     progress : bool, optional
         Show a bar over finished runs and report failures on stderr (default True).
     reuse : bool, optional
@@ -264,7 +266,10 @@ def run_sweep(scenes, out_dir, *, task=simulate_task, scheduler=None, workers=No
         # last while the other workers idle
         todo.sort(key=lambda item: -_particle_steps(item[2]))
         n_workers = int(workers) if workers is not None else max(1, min(cores, len(todo)))
-        threads = int(threads_per_run) if threads_per_run is not None else max(1, cores // n_workers)
+        # threads from the whole sweep's layout, not from what is left: a run resumed alone
+        # (the others reused) keeps the thread count, hence the bytes, of an uninterrupted sweep
+        threads = (int(threads_per_run) if threads_per_run is not None
+                   else max(1, cores // (int(workers) if workers is not None else min(cores, len(named)))))
         results.update(_submit_all(todo, task, scheduler, n_workers, threads, progress, len(named)))
     return [results[name] for name, _, _ in named]
 

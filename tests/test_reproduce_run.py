@@ -204,6 +204,10 @@ def test_extend_carries_the_unsteady_runs_further(tmp_path, tiny_preset, schedul
             assert dem.Scene.from_dict(a.run["scene"]).time.t_end == pytest.approx(1.5 * t0)
         else:
             assert a.row["t_end"] == pytest.approx(t0, abs=dt)
+    # the extension round (one run) keeps the first round's threads: a round of one would get
+    # every core, and other bytes than a run made that long at once
+    cores = os.cpu_count() or 1
+    assert {a.run["value"]["threads"] for a in rep.analyses.values()} == {max(1, cores // min(cores, len(rep.analyses)))}
     with pytest.raises(ValueError, match="extend"):
         R.reproduce(preset, tmp_path / "bad", extend=-1, **kw)
 

@@ -190,3 +190,19 @@ def test_simulate_asked_for_less_than_the_run_keeps_its_scene(tmp_path, scenes):
     assert dem.Scene.from_toml(os.path.join(tmp_path, "scene.toml")) == long
     with open(os.path.join(tmp_path, "log.txt")) as f:
         assert "already past" in f.read()
+
+
+def test_a_run_left_alone_keeps_the_sweeps_thread_count(tmp_path, scenes):
+    """Threads per run come from the whole sweep (reused runs too), not from what is left, so a
+    run resumed alone gets the thread count, and the bytes, of the uninterrupted sweep."""
+    import compare.sweep as sweep
+    from distributed import LocalCluster
+
+    b = tmp_path / f"b-{scene_key(scenes['b'])}"
+    b.mkdir()
+    sweep._write_marker(str(b), scenes["b"], RunResult("b", str(b), True, value={"t": 1.0}))
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
+        a, reused = run_sweep(scenes, tmp_path, task=_light_task, scheduler=cluster.scheduler_address,
+                              progress=False)
+    cores = os.cpu_count() or 1
+    assert reused.reused and a.ok and a.value["threads"] == max(1, cores // min(cores, 2))
