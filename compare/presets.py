@@ -274,15 +274,19 @@ def _paper_depth():
         t_end_by_ratio=PAPER_DEPTH_T_END, snapshot_times=(5.0, 50.0, 1000.0), provisional=False)
 
 
+def _resized(preset, name, *, n_small, length, summary):
+    """``preset`` with another number of small particles and box length, renamed."""
+    base = preset.base.replace(particles={"n_small": n_small}, box={"length": length})
+    return preset.replace(name=name, base=base, summary=summary)
+
+
 def _paper_depth_box20():
     # paper-depth in a 20 x 5 d_s box (1200 small particles, the same depth): the box of the
     # trade study's runs that read within 1.5% (ratios 1.5, 2.0, two realisations each) and
     # +5% (1.1, one) of the paper's 83.3 x 5 box at that depth, where the 10 d_s box reads
     # +8-9% and +8-16% (docs/trade.md, "Not done"). Twice paper-depth's particles, the same
     # run lengths: all ten steady by them in the one complete set (docs/reproduce.md).
-    d = _paper_depth()
-    base = d.base.replace(particles={"n_small": 1200}, box={"length": 20.0})
-    return d.replace(name="paper-depth-box20", base=base, summary=(
+    return _resized(_paper_depth(), "paper-depth-box20", n_small=1200, length=20.0, summary=(
         "paper-depth-box20 (measured in docs/reproduce.md, chosen in docs/trade.md): paper-depth's "
         "chute (caption law at t_c 0.02, dt = t_c/10, mixed start, list skin 0.5) in a 20 x 5 d_s box, "
         "1200 small particles (~22 d_s deep), run lengths t = 3000 (ratio 2) to 8000 (1.1); ~67 min "
@@ -294,16 +298,14 @@ def _depth14_box20():
     # and extension (docs/trade.md, "P_s against the depth"): P_s stops changing with depth by
     # ~14 d_s (400 and 500 small in the 10 d_s box within 4% of 600 at ratios 1.5 and 2.0),
     # and the 20 d_s box takes away most of the 10 d_s box's offset from the paper's box.
-    # Measured once (one seed): all ten steady at these lengths, none extended, 17 min 10 s on
-    # 2 cores; 0.97-1.13 of paper-depth-box20 (mean 1.065), 0.92-1.07 of the paper's eq. (13),
-    # eq. (13) P_max 7.71, k 4.38.
-    q = _quick()
-    base = q.base.replace(particles={"n_small": 800}, box={"length": 20.0})
-    return q.replace(name="depth14-box20", base=base, summary=(
+    # Measured with two seeds: all ten steady at these lengths in both, none extended, 17 min
+    # 10 s on 2 cores for one set; the means 0.99-1.13 of paper-depth-box20, 0.90-1.05 of the
+    # paper's eq. (13); eq. (13) P_max 7.61, k 4.42.
+    return _resized(_quick(), "depth14-box20", n_small=800, length=20.0, summary=(
         "depth14-box20 (docs/trade.md, 'P_s against the depth'): quick's chute (caption law at t_c "
         "0.02, dt = t_c/10, mixed start) 14 d_s deep in a 20 x 5 d_s box, 800 small particles, quick's "
         "run lengths t = 1000 (ratios 1.7-2.0) to 4000 (1.1) and its one extension; ~17 min on 2 "
-        "cores, P_s within 0.97-1.13 of paper-depth-box20 (one set)"))
+        "cores, P_s within 0.99-1.13 of paper-depth-box20 (two seeds)"))
 
 
 def _paper():
