@@ -693,6 +693,11 @@ def fit_profiles(profiles, *, window=None, n_blocks=5, kappa=0.01, require_stead
     return out
 
 
+#: |z| of a window's two halves (:func:`halves_z`) above which P_s is reported as maybe still
+#: creeping (two-sided 1%; ``segcal fit``, compare.reproduce's row notes and extensions).
+HALVES_Z_NOTE = 2.58
+
+
 def halves_z(profiles, window, *, n_blocks=5, kappa=0.01, bounds=None) -> float:
     """(P_1 - P_2) / sqrt(se_1^2 + se_2^2) of eq. (7) (zhat_f) fitted to the two halves of the
     averaging window apart (:func:`fit_profiles`), both scaled with the whole window's
@@ -776,7 +781,7 @@ def fit_command(run_dir, *, window=None, n_blocks=5, kappa=0.01, width=0.5, dz=0
     if res["f"] is not None:
         z = record["halves_z"] = halves_z(ds, (t0, t1), n_blocks=n_blocks, kappa=kappa, bounds=bd)
         echo(f"the window's two halves fitted apart: z = {z:.2f} (first - second, in standard errors)"
-             + (": P_s may still be creeping; a longer run would tell" if abs(z) > 2.58 else ""))
+             + (": P_s may still be creeping; a longer run would tell" if abs(z) > HALVES_Z_NOTE else ""))
     fdir = out_dir if out_dir is not None else os.path.join(os.fspath(run_dir), "figures")
     os.makedirs(fdir, exist_ok=True)
     with open(os.path.join(os.fspath(run_dir), "fit.json"), "w") as f:

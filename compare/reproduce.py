@@ -34,8 +34,11 @@ from pathlib import Path
 
 import numpy as np
 
+from compare.fit import HALVES_Z_NOTE
+
 __all__ = ["reproduce", "sweep", "run_task", "analyse_profiles", "analyse_run", "run_end", "needs_longer",
-           "saturation_by", "write_figures", "write_table", "Reproduction", "RunAnalysis", "RESULT_COLUMNS", "EXTRA_COLUMNS"]
+           "saturation_by", "write_figures", "write_table", "Reproduction", "RunAnalysis", "RESULT_COLUMNS",
+           "EXTRA_COLUMNS", "HALVES_Z_NOTE"]
 
 #: The columns of results.csv the issue fixes, in order.
 RESULT_COLUMNS = ("size_ratio", "peclet", "peclet_ci_low", "peclet_ci_high", "peclet_dense",
@@ -44,8 +47,6 @@ RESULT_COLUMNS = ("size_ratio", "peclet", "peclet_ci_low", "peclet_ci_high", "pe
 EXTRA_COLUMNS = ("peclet_dense_ci_low", "peclet_dense_ci_high", "phi0_dense", "peclet_stderr",
                  "peclet_dense_stderr", "window_start", "window_end", "t_end", "velocity", "steady",
                  "fitted", "status", "note", "run", "peclet_halves_z")
-#: |z| of the window's two halves (:func:`compare.fit.halves_z`) above which the row's note says so.
-HALVES_Z_NOTE = 2.58
 #: Below this mean down-slope speed over the window [sqrt(g d_s)] a run counts as arrested:
 #: a pile at rest has still centres of mass, which is not the steady flow eq. (7) describes.
 ARRESTED_SPEED = 0.05
@@ -318,13 +319,18 @@ def saturation_by(rows, fields, column="peclet"):
             for key, group in groups.items()]
 
 
+def _saturation_text(sat):
+    """``P_max = .. [lo, hi], k = .. [lo, hi]`` of a :func:`fit_saturation_rows` result that has them."""
+    return (f"P_max = {sat['P_max']:.3g} [{sat['P_max_ci95'][0]:.3g}, {sat['P_max_ci95'][1]:.3g}], "
+            f"k = {sat['k']:.3g} [{sat['k_ci95'][0]:.3g}, {sat['k_ci95'][1]:.3g}]")
+
+
 def _describe_saturation(sat):
     where = ", ".join(f"{k.split('.')[-1]} = {v}" for k, v in sat["series"].items())
     head = f"eq. (13){' for ' + where if where else ''}"
     if "P_max" not in sat:
         return f"{head}: {sat.get('note', 'not fitted')}"
-    return (f"{head}: P_max = {sat['P_max']:.3g} [{sat['P_max_ci95'][0]:.3g}, {sat['P_max_ci95'][1]:.3g}], "
-            f"k = {sat['k']:.3g} [{sat['k_ci95'][0]:.3g}, {sat['k_ci95'][1]:.3g}] ({sat['n_ratios']} ratios)"
+    return (f"{head}: {_saturation_text(sat)} ({sat['n_ratios']} ratios)"
             + ("" if sat.get("k_identified", True) else "; k not identified"))
 
 
@@ -690,10 +696,11 @@ def _run_extending(scenes, preset, out_dir, *, extend, echo, **kw):
     results, analyses, timings = {}, {}, {}
     todo = dict(scenes)
     if kw.get("threads_per_run") is None and extend:
+        from compare.sweep import default_threads
+
         # later rounds carry on with the first round's threads (a round of one run would get
         # every core, and other bytes than a run made that long at once)
-        kw["threads_per_run"] = max(1, (os.cpu_count() or 1) // (kw.get("workers") or
-                                                                 min(os.cpu_count() or 1, len(scenes))))
+        kw["threads_per_run"] = default_threads(len(scenes), kw.get("workers"))
     for round_ in range(extend + 1):
         done, analysed, spent = _run_and_analyse(todo, preset, out_dir, echo=echo,
                                                  ratio_of=lambda s: s.particles.size_ratio, **kw)
@@ -813,9 +820,7 @@ def _record(rep, preset, **extra):
 def _report(rep, echo):
     sat = rep.saturation.get("full", {})
     if "P_max" in sat:
-        echo(f"reproduce: eq. (13), full depth: P_max = {sat['P_max']:.3g} "
-             f"[{sat['P_max_ci95'][0]:.3g}, {sat['P_max_ci95'][1]:.3g}], k = {sat['k']:.3g} "
-             f"[{sat['k_ci95'][0]:.3g}, {sat['k_ci95'][1]:.3g}] (paper: 7.35, 5.21)")
+        echo(f"reproduce: eq. (13), full depth: {_saturation_text(sat)} (paper: 7.35, 5.21)")
         if not sat.get("k_identified", True):
             echo(f"reproduce: eq. (13): {sat['note']}")
     elif sat:

@@ -34,7 +34,7 @@ import traceback
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-__all__ = ["RunResult", "run_sweep", "scene_key", "simulate_task"]
+__all__ = ["RunResult", "default_threads", "run_sweep", "scene_key", "simulate_task"]
 
 MARKER = "sweep.json"
 _NAME = re.compile(r"^[A-Za-z0-9._+-]+$")
@@ -146,6 +146,13 @@ def _write_marker(run_dir, scene, result):
     with open(tmp, "w") as f:
         f.write(text)
     os.replace(tmp, os.path.join(run_dir, MARKER))
+
+
+def default_threads(n_runs, workers=None) -> int:
+    """Numba threads per run when none are given: cores // workers, ``workers`` defaulting to
+    min(cores, ``n_runs``), at least 1."""
+    cores = os.cpu_count() or 1
+    return max(1, cores // (int(workers) if workers is not None else min(cores, n_runs)))
 
 
 def _finished(run_dir, scene, name=None):
@@ -268,8 +275,7 @@ def run_sweep(scenes, out_dir, *, task=simulate_task, scheduler=None, workers=No
         n_workers = int(workers) if workers is not None else max(1, min(cores, len(todo)))
         # threads from the whole sweep's layout, not from what is left: a run resumed alone
         # (the others reused) keeps the thread count, hence the bytes, of an uninterrupted sweep
-        threads = (int(threads_per_run) if threads_per_run is not None
-                   else max(1, cores // (int(workers) if workers is not None else min(cores, len(named)))))
+        threads = int(threads_per_run) if threads_per_run is not None else default_threads(len(named), workers)
         results.update(_submit_all(todo, task, scheduler, n_workers, threads, progress, len(named)))
     return [results[name] for name, _, _ in named]
 
