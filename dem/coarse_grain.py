@@ -29,15 +29,14 @@ from __future__ import annotations
 
 import numpy as np
 import xarray as xr
-from scipy.special import ndtr
+
+from dem import _cg_kernels as _cg
 
 SQRT_2PI = np.sqrt(2.0 * np.pi)
 #: Particle density in the toolkit's units (the small particle's mass is 1, d_s = 1).
 PARTICLE_DENSITY = 6.0 / np.pi
-# Cap on the size of one (z, particle) block of work, in matrix entries.
-_CHUNK = 2_000_000
 # Gaussians are evaluated within this many widths of each particle (exp(-32) beyond).
-_CUT = 8.0
+_CUT = _cg.CUT
 
 
 # --------------------------------------------------------------------------- validation
@@ -127,56 +126,27 @@ def gaussian_1d(z, width):
     return np.exp(-0.5 * (np.asarray(z) / width) ** 2) / (SQRT_2PI * width)
 
 
-def _band(z, zp, width):
-    """Grid indices within ``_CUT`` widths of each source: (idx (n, m), valid (n, m), hi (n,))."""
-    lo = np.searchsorted(z, zp - _CUT * width, side="left")
-    hi = np.searchsorted(z, zp + _CUT * width, side="right")
-    m = int((hi - lo).max()) if zp.size else 0
-    idx = lo[:, None] + np.arange(m)[None, :]
-    valid = idx < hi[:, None]
-    return np.where(valid, idx, 0), valid, hi
-
-
-def _chunks(n, m):
-    step = max(1, _CHUNK // max(m, 1))
-    return (slice(a, a + step) for a in range(0, n, step))
-
-
 def _weighted_sums(z, zp, weights, width):
     """``sum_i weights[i, k] W(z - zp[i])`` for every z: shape (nz, k); W unit-integral.
 
     The Gaussian is evaluated only within ``_CUT`` = 8 widths of each particle (beyond, it
     is below 1e-14 of its peak), so the cost is particles x (16 widths / dz).
     """
-    out = np.zeros((z.size, weights.shape[1]))
-    for sl in _chunks(zp.size, int(16 * width / max(np.min(np.diff(z)), 1e-12)) + 2):
-        idx, valid, _ = _band(z, zp[sl], width)
-        if idx.size == 0:
-            continue
-        w = np.where(valid, gaussian_1d(z[idx] - zp[sl, None], width), 0.0)
-        flat = idx.ravel()
-        for c in range(weights.shape[1]):
-            out[:, c] += np.bincount(flat, weights=(w * weights[sl, c, None]).ravel(),
-                                     minlength=z.size)
-    return out
+    return _cg.gaussian_sums(np.ascontiguousarray(z, dtype=float), np.ascontiguousarray(zp, dtype=float),
+                             np.ascontiguousarray(weights, dtype=float), float(width))
 
 
 def _cdf_sums(z, zsrc, weights, width):
-    """``sum_k weights[k] N((z - zsrc[k]) / width)`` for every z: shape (nz,).
+    """``sum_k weights[k] N((z - zsrc[k]) / width)`` for every z: shape (nz,), or (nz, c) for
+    weights of shape (n, c).
 
     Exact CDF within ``_CUT`` widths of each source, 0 below and the full weight above
-    (N(-8) = 6e-16), accumulated with a cumulative sum.
+    (N(-8) = 6e-16), accumulated with a running sum.
     """
-    out = np.zeros(z.size)
-    above = np.zeros(z.size + 1)
-    for sl in _chunks(zsrc.size, int(16 * width / max(np.min(np.diff(z)), 1e-12)) + 2):
-        idx, valid, hi = _band(z, zsrc[sl], width)
-        above += np.bincount(hi, weights=weights[sl], minlength=z.size + 1)
-        if idx.size == 0:
-            continue
-        v = np.where(valid, ndtr((z[idx] - zsrc[sl, None]) / width), 0.0)
-        out += np.bincount(idx.ravel(), weights=(v * weights[sl, None]).ravel(), minlength=z.size)
-    return out + np.cumsum(above)[: z.size]
+    w = np.asarray(weights, dtype=float)
+    out = _cg.cdf_sums(np.ascontiguousarray(z, dtype=float), np.ascontiguousarray(zsrc, dtype=float),
+                       np.ascontiguousarray(w.reshape(len(w), 1 if w.ndim == 1 else w.shape[1])), float(width))
+    return out[:, 0] if w.ndim == 1 else out
 
 
 def weight_stress(z, zp, weight, width):
@@ -203,7 +173,7 @@ def contact_stress(z, zi, force, branch_z, width):
     f = np.concatenate([force, -force])
     merged = np.zeros((keys.size, 3))
     np.add.at(merged, inverse, f)
-    return np.column_stack([_cdf_sums(z, keys, merged[:, a], width) for a in range(3)])
+    return _cdf_sums(z, keys, merged, width)
 
 
 # --------------------------------------------------------------------------- public API
@@ -270,6 +240,21 @@ def coarse_grain(
         ``stress_zz_contact``, ``stress_xz_contact``; and ``stress_zz``, ``stress_xz``
         (the sum of what is available) [m_s g / d_s^2].
     """
+    zgrid, data, attrs = coarse_fields(
+        positions, diameters, small, area=area, z=z, width=width, velocities=velocities, fixed=fixed,
+        contacts=contacts, gravity=gravity, particle_density=particle_density)
+    ds = xr.Dataset({k: ("z", v) for k, v in data.items()}, coords={"z": zgrid})
+    ds.z.attrs.update(units="d_s", long_name="height above the base plane")
+    annotate(ds)
+    ds.attrs.update(attrs)
+    return ds
+
+
+def coarse_fields(positions, diameters, small, *, area, z, width=0.5, velocities=None, fixed=None,
+                  contacts=None, gravity=None, particle_density=PARTICLE_DENSITY):
+    """:func:`coarse_grain` without the Dataset: ``(z, {name: array (nz,)}, attrs)``, checked
+    the same way. For many snapshots (``dem.profiles_from_snapshots``), where a Dataset per
+    snapshot cost more than the sums themselves."""
     pos = np.asarray(positions, dtype=float)
     if pos.ndim != 2 or pos.shape[1] != 3 or pos.shape[0] == 0:
         _fail("positions", positions, f"must have shape (n, 3) with n >= 1, got {pos.shape}")
@@ -352,10 +337,7 @@ def coarse_grain(
         if stress_xz is not None:
             data["stress_xz"] = stress_xz
 
-    ds = xr.Dataset({k: ("z", v) for k, v in data.items()}, coords={"z": zgrid})
-    ds.z.attrs.update(units="d_s", long_name="height above the base plane")
-    _annotate(ds)
-    ds.attrs.update(
+    attrs = dict(
         width=width,
         area=area,
         n_particles=int(n),
@@ -365,7 +347,7 @@ def coarse_grain(
         particle_density=rho_p,
         stress_source="+".join(sources) if sources else "none",
     )
-    return ds
+    return zgrid, data, attrs
 
 
 _META = {
@@ -395,7 +377,8 @@ _META = {
 }
 
 
-def _annotate(ds):
+def annotate(ds):
+    """Units and long names of the coarse-grained variables in ``ds`` (in place)."""
     for name, (units, long_name) in _META.items():
         if name in ds:
             ds[name].attrs.update(units=units, long_name=long_name)

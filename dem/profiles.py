@@ -22,7 +22,7 @@ import os
 import numpy as np
 import xarray as xr
 
-from dem.coarse_grain import coarse_grain
+from dem.coarse_grain import annotate, coarse_fields, coarse_grain
 from dem.lammps_dump import read_lammps_dump, read_lammps_run
 
 __all__ = ["profiles", "profiles_from_snapshots", "centres_of_mass", "time_average",
@@ -106,20 +106,27 @@ def profiles_from_snapshots(snapshots, *, z=None, dz=0.1, width=0.5, stress="aut
     grid = default_grid(snapshots, dz, width) if z is None else np.asarray(z, dtype=float)
     if stress == "auto":  # a code that reports contacts reports them all (maybe none)
         stress = "contacts" if any(s.contact_i.size for s in snapshots) else "weight"
-    frames, sources = [], set()
+    fields, infos = [], []
     for s in snapshots:
         contacts = None
         if stress == "contacts":
             contacts = {"i": s.contact_i, "force": s.contact_force, "branch": s.contact_branch}
-        cg = coarse_grain(
+        grid, data, info = coarse_fields(
             s.positions, s.diameters, s.small, area=s.box_length * s.box_width, z=grid,
             width=width, velocities=s.velocities, fixed=s.fixed, contacts=contacts,
             gravity=None if contacts is not None else _gravity(s.inclination),
         )
-        sources.add(cg.attrs["stress_source"])
-        frames.append(cg.drop_vars([v for v in ("stress_xz",) if v in cg and contacts is None]))
-    keep = set.intersection(*(set(f.data_vars) for f in frames))
-    ds = xr.concat([f[sorted(keep)] for f in frames], dim="t", combine_attrs="drop_conflicts")
+        if contacts is None:
+            data.pop("stress_xz", None)
+        fields.append(data)
+        infos.append(info)
+    keep = sorted(set.intersection(*(set(f) for f in fields)))
+    ds = xr.Dataset({k: (("t", "z"), np.stack([f[k] for f in fields])) for k in keep}, coords={"z": grid})
+    ds.z.attrs.update(units="d_s", long_name="height above the base plane")
+    annotate(ds)
+    # the attributes every snapshot agrees on (as xr.concat's "drop_conflicts")
+    ds.attrs.update({k: v for k, v in infos[0].items() if all(i.get(k) == v for i in infos)})
+    sources = {i["stress_source"] for i in infos}
     ds = ds.assign_coords(t=t)
     ds.t.attrs.update(units="sqrt(d_s/g)", long_name="time")
     ds = ds.merge(centres_of_mass(snapshots))
@@ -137,7 +144,7 @@ def profiles_from_snapshots(snapshots, *, z=None, dz=0.1, width=0.5, stress="aut
     if d_small.size and d_large.size:
         ds.attrs["size_ratio"] = float(np.median(d_large) / np.median(d_small))
     for key in ("n_small", "n_large", "n_fixed"):
-        ds.attrs[key] = int(frames[0].attrs[key])
+        ds.attrs[key] = int(infos[0][key])
     ds.attrs.update(attrs or {})
     return ds
 

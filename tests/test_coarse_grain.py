@@ -4,6 +4,9 @@ import numpy as np
 import pytest
 from scipy.integrate import trapezoid
 
+from scipy.special import ndtr
+
+from dem import _cg_kernels
 from dem.coarse_grain import coarse_grain, contact_stress, gaussian_1d
 
 
@@ -127,6 +130,20 @@ def test_contact_stress_matches_brute_force_line_integral():
     kern = np.array([gaussian_1d(zk - along, w).mean(axis=0) for zk in z])  # (nz, m)
     brute = (kern * branch[:, 2]) @ force
     assert np.allclose(fast, brute, atol=1e-6 * np.abs(brute).max())
+
+
+def test_kernels_match_dense_sums():
+    """The banded Numba sums against every (height, source) term summed in numpy, on an uneven
+    grid with sources inside it, beyond its ends and far outside (beyond 8 widths)."""
+    rng = np.random.default_rng(4)
+    z = np.cumsum(rng.uniform(0.05, 0.15, 120)) - 1.0
+    src = np.concatenate([rng.uniform(z[0], z[-1], 60), [z[0] - 0.7, z[-1] + 0.9, z[0] - 30.0, z[-1] + 30.0]])
+    weights = rng.normal(size=(src.size, 3))
+    w = 0.45
+    dense_g = gaussian_1d(z[:, None] - src[None, :], w) @ weights
+    dense_c = ndtr((z[:, None] - src[None, :]) / w) @ weights
+    np.testing.assert_allclose(_cg_kernels.gaussian_sums(z, src, weights, w), dense_g, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(_cg_kernels.cdf_sums(z, src, weights, w), dense_c, rtol=0, atol=1e-12)
 
 
 def test_isothermal_gas_kinetic_stress_is_lithostatic():
