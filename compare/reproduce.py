@@ -615,13 +615,13 @@ class Reproduction:
 
 
 def _run_and_analyse(scenes, preset, out_dir, *, task, scheduler, workers, threads_per_run,
-                     progress, fit_unsteady, echo, ratio_of):
+                     progress, fit_unsteady, echo, ratio_of, carried=None):
+    """Run ``scenes`` (:func:`compare.sweep.run_sweep`) and analyse each run up to the end of
+    its scene, or of ``carried(name, result)``'s (a run its task carried further)."""
     from compare.sweep import run_sweep, scene_key
 
     runs_dir = Path(out_dir) / RUNS_DIR
     todo = [(str(runs_dir / f"{name}-{scene_key(s)}"), s) for name, s in scenes.items()]
-    if task is None:
-        task = functools.partial(run_task, width=preset.width, dz=preset.dz)
     t0 = time.perf_counter()
     with _Progress(todo, enabled=progress):
         results = run_sweep(scenes, runs_dir, task=task, scheduler=scheduler, workers=workers,
@@ -636,11 +636,11 @@ def _run_and_analyse(scenes, preset, out_dir, *, task, scheduler, workers, threa
     t1 = time.perf_counter()
     analyses = {}
     for r in results:
-        ratio = ratio_of(scenes[r.name])
-        a = _safe_analyse(r, preset, ratio, fit_unsteady, until=run_end(scenes[r.name]))
+        scene = scenes[r.name] if carried is None else carried(r.name, r)
+        a = _safe_analyse(r, preset, ratio_of(scene), fit_unsteady, until=run_end(scene))
         a.run = {"name": r.name, "run_dir": r.run_dir, "ok": r.ok, "reused": r.reused,
                  "error": r.error, "elapsed": r.elapsed, "value": r.value,
-                 "scene": scenes[r.name].to_dict(), "steady_reason": a.row["note"]}
+                 "scene": scene.to_dict(), "steady_reason": a.row["note"]}
         analyses[r.name] = a
         echo("reproduce: " + _row_text(a.row))
     return results, analyses, {"simulate": t_sim, "analyse": time.perf_counter() - t1}
@@ -682,41 +682,97 @@ def _longer(scene, factor=EXTEND_FACTOR):
     return scene.replace(time={"t_end": math.ceil(scene.time.t_end * factor / every - 1e-9) * every})
 
 
-def _run_extending(scenes, preset, out_dir, *, extend, echo, **kw):
-    """:func:`_run_and_analyse`, then up to ``extend`` times the runs that :func:`needs_longer`
-    carried :data:`EXTEND_FACTOR` times further (resumed) and analysed again (only those: the
-    others' runs and analyses stand).
+def _extending_task(scene, run_dir, threads, *, task, preset, extend, fit_unsteady):
+    """Sweep task: ``task``, then, up to ``extend`` times while :func:`needs_longer` says so of
+    the run's analysis (as :func:`_safe_analyse` makes it), the same run carried
+    :data:`EXTEND_FACTOR` times further in its directory (resumed from its checkpoint).
+
+    On the worker, so that a run's extension follows its first part at once, while the other
+    workers go on; extended in a round after every run had ended, one or two runs left the
+    other cores idle (2 min 12 s of a 16 min 46 s set, docs/reproduce.md). Returns the task's
+    value (a dict; anything else under ``value``) with ``t_ends``: the lengths run, the last
+    how far the run went (:func:`compare.sweep.run_sweep` records it in the run's marker).
+    """
+    from compare.sweep import RunResult
+
+    t_ends = [scene.time.t_end]
+    value = task(scene, run_dir, threads)
+    for _ in range(extend):
+        result = RunResult(os.path.basename(run_dir), run_dir, True)
+        row = _safe_analyse(result, preset, scene.particles.size_ratio, fit_unsteady, until=run_end(scene)).row
+        if not needs_longer(row):
+            break
+        scene = _longer(scene)
+        value = task(scene, run_dir, threads)
+        t_ends.append(scene.time.t_end)
+    value = dict(value) if isinstance(value, dict) else {"value": value}
+    value["t_ends"] = t_ends
+    return value
+
+
+def _recorded_lengths(result, scene, extend):
+    """The lengths a run was carried to by :func:`_extending_task` (from its value, also when
+    reused), at most ``extend`` extensions of them; ``[scene's t_end]`` when none recorded."""
+    t_ends = (result.value or {}).get("t_ends") if isinstance(result.value, dict) else None
+    if not t_ends or abs(t_ends[0] - scene.time.t_end) > 0.5 * scene.dt:
+        return [scene.time.t_end]
+    return [float(t) for t in t_ends[: extend + 1]]
+
+
+def _run_extending(scenes, preset, out_dir, *, extend, echo, task=None, **kw):
+    """:func:`_run_and_analyse` with each run extended on its worker by :func:`_extending_task`
+    up to ``extend`` times; then, for runs reused from an earlier call with fewer extensions
+    recorded than ``extend`` allows, rounds that carry those that :func:`needs_longer`
+    :data:`EXTEND_FACTOR` times further (resumed) and analyse them again.
 
     Returns (scenes as last run, results, analyses (both in the order of ``scenes``), timings
     summed over the rounds, and ``{name: [t_end, ...]}`` of the extended runs, None when
     ``extend`` is 0)."""
     if isinstance(extend, bool) or not isinstance(extend, int) or extend < 0:
         raise ValueError(f"extend = {extend!r}: must be an integer >= 0")
+    if task is None:
+        task = functools.partial(run_task, width=preset.width, dz=preset.dz)
     lengths = {name: [s.time.t_end] for name, s in scenes.items()}
     results, analyses, timings = {}, {}, {}
     todo = dict(scenes)
-    if kw.get("threads_per_run") is None and extend:
+    submitted = task
+    if extend:
         from compare.sweep import default_threads
 
-        # later rounds carry on with the first round's threads (a round of one run would get
-        # every core, and other bytes than a run made that long at once)
-        kw["threads_per_run"] = default_threads(len(scenes), kw.get("workers"))
-    for round_ in range(extend + 1):
-        done, analysed, spent = _run_and_analyse(todo, preset, out_dir, echo=echo,
-                                                 ratio_of=lambda s: s.particles.size_ratio, **kw)
+        submitted = functools.partial(_extending_task, task=task, preset=preset, extend=extend,
+                                      fit_unsteady=kw.get("fit_unsteady", False))
+        if kw.get("threads_per_run") is None:
+            # later rounds carry on with the first round's threads (a round of one run would get
+            # every core, and other bytes than a run made that long at once)
+            kw["threads_per_run"] = default_threads(len(scenes), kw.get("workers"))
+    while todo:
+        first = len(results) == 0
+
+        def carried(name, result, _first=first):
+            if _first:   # how far the worker carried it (or an earlier call did)
+                lengths[name] = _recorded_lengths(result, scenes[name], extend)
+                scenes[name] = scenes[name].replace(time={"t_end": lengths[name][-1]})
+            return scenes[name]
+
+        done, analysed, spent = _run_and_analyse(todo, preset, out_dir, echo=echo, task=submitted if first else task,
+                                                 ratio_of=lambda s: s.particles.size_ratio, carried=carried, **kw)
         results.update((r.name, r) for r in done)
         analyses.update(analysed)
         for k, v in spent.items():
             timings[k] = timings.get(k, 0.0) + v
-        more = [name for name, a in analysed.items() if needs_longer(a.row)] if round_ < extend else []
-        if not more:
-            break
-        todo = {name: _longer(todo[name]) for name in more}
-        scenes = {**scenes, **todo}
-        for name in more:
-            lengths[name].append(scenes[name].time.t_end)
-        echo(f"reproduce: extension {round_ + 1} of {extend}: carrying {', '.join(more)} "
-             f"{EXTEND_FACTOR:g}x further (not steady, or the window's halves differ)")
+        if first:
+            ran_on = [n for n in analysed if len(lengths[n]) > 1]
+            if ran_on:
+                echo(f"reproduce: carried {', '.join(f'{n} to t = {lengths[n][-1]:g}' for n in ran_on)} "
+                     f"(not steady, or the window's halves differed)")
+        more = [n for n, a in analysed.items() if needs_longer(a.row) and len(lengths[n]) - 1 < extend]
+        todo = {n: _longer(scenes[n]) for n in more}
+        scenes.update(todo)
+        for n in more:
+            lengths[n].append(scenes[n].time.t_end)
+        if more:
+            echo(f"reproduce: extension {len(lengths[more[0]]) - 1} of {extend}: carrying {', '.join(more)} "
+                 f"{EXTEND_FACTOR:g}x further (reused runs not steady, or their window's halves differ)")
     extended = {n: t for n, t in lengths.items() if len(t) > 1} if extend else None
     return (scenes, [results[n] for n in scenes], {n: analyses[n] for n in scenes}, timings, extended)
 

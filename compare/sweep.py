@@ -135,8 +135,10 @@ def _execute(task, name, scene, run_dir, threads):
 
 
 def _write_marker(run_dir, scene, result):
-    record = {"key": scene_key(scene), "engine_version": _engine_version(), "t_end": float(scene.time.t_end),
-              **asdict(result)}
+    # a task that carried the run further says how far in its value's "t_ends" (the last)
+    t_ends = result.value.get("t_ends") if isinstance(result.value, dict) else None
+    t_end = max(float(scene.time.t_end), float(t_ends[-1])) if t_ends else float(scene.time.t_end)
+    record = {"key": scene_key(scene), "engine_version": _engine_version(), "t_end": t_end, **asdict(result)}
     try:
         text = json.dumps(record, indent=1)
     except TypeError:
@@ -227,7 +229,10 @@ def run_sweep(scenes, out_dir, *, task=simulate_task, scheduler=None, workers=No
         Parent of the run directories (created).
     task : callable, optional
         ``task(scene, run_dir, threads) -> value`` run on a worker (picklable; default
-        :func:`simulate_task`). An exception marks that run failed.
+        :func:`simulate_task`). An exception marks that run failed. A task that carries the
+        run past the scene's t_end says how far by a dict value with ``t_ends`` (the lengths
+        run, the last the furthest): the run's marker then records that end, so a later
+        sweep of the longer scene reuses the run.
     scheduler : str, optional
         Address of an existing Dask scheduler; default: start a LocalCluster.
     workers : int, optional

@@ -212,6 +212,46 @@ def test_extend_carries_the_unsteady_runs_further(tmp_path, tiny_preset, schedul
         R.reproduce(preset, tmp_path / "bad", extend=-1, **kw)
 
 
+def _logged_task(scene, run_dir, threads, *, log):
+    """The default task, each call's (size ratio, t_end) appended to ``log``."""
+    with open(log, "a") as f:
+        f.write(f"{scene.particles.size_ratio:g} {scene.time.t_end:g}\n")
+    return R.run_task(scene, run_dir, threads)
+
+
+def test_a_run_is_extended_on_its_worker_at_once(tmp_path, tiny_preset, scheduler):
+    """The extension follows the run's first part in the same task (one worker, both runs too
+    short to judge: each run's calls come together, where a round after every run would give
+    1.5, 2.0, 1.5, 2.0), the marker records how far the run went, and a second call reuses
+    everything as it stands. Runs made without extensions are carried further in a round."""
+    import functools
+
+    kw = dict(scheduler=scheduler, progress=False, fit_unsteady=True, render=False, echo=lambda s: None)
+    preset = tiny_preset.replace(t_end_by_ratio={1.5: 0.04, 2.0: 0.04})   # too short to judge: not steady
+    log = tmp_path / "calls.txt"
+    task = functools.partial(_logged_task, log=str(log))
+    rep = R.reproduce(preset, tmp_path / "out", extend=1, task=task, **kw)
+    calls = log.read_text().split("\n")[:4]
+    assert sorted(calls) == ["1.5 0.04", "1.5 0.06", "2 0.04", "2 0.06"]
+    assert calls[0].split()[0] == calls[1].split()[0] and calls[2].split()[0] == calls[3].split()[0]
+    run = rep.analyses["ratio1.5"].run
+    assert run["value"]["t_ends"] == pytest.approx([0.04, 0.06])
+    with open(os.path.join(run["run_dir"], "sweep.json")) as f:
+        assert json.load(f)["t_end"] == pytest.approx(0.06)
+    assert rep.rows[0]["t_end"] == pytest.approx(0.06, abs=preset.base.dt)
+    again = R.reproduce(preset, tmp_path / "out", extend=1, task=task, **kw)
+    assert all(r.reused for r in again.runs) and len(log.read_text().split()) == 8   # no new call
+    assert again.rows == rep.rows
+    # made without extensions, then asked for one: reused, and the unsteady run carried in a round
+    R.reproduce(preset, tmp_path / "plain", task=task, **kw)
+    later = R.reproduce(preset, tmp_path / "plain", extend=1, task=task, **kw)
+    assert sorted(log.read_text().split("\n")[-3:-1]) == ["1.5 0.06", "2 0.06"]
+    for a, b in zip(later.rows, rep.rows):
+        assert a["status"] == b["status"]
+        for column in ("peclet", "t_end", "window_start"):
+            assert a[column] == pytest.approx(b[column], nan_ok=True), column
+
+
 def test_needs_longer():
     row = {"status": "ok", "peclet_halves_z": 0.5}
     assert not R.needs_longer(row)
