@@ -519,7 +519,9 @@ def _write_json(obj, path):
 
 # ----------------------------------------------------------------------------- progress
 class _Progress:
-    """A bar over simulated time of all runs, from their run directories (polled)."""
+    """A bar over simulated time of all runs, from their run directories (polled). A run that
+    its task carries past its t_end (:func:`_extending_task`) adds what it runs beyond to the
+    total as well as to the count, so the bar goes on growing with it."""
 
     def __init__(self, runs, enabled=True, interval=2.0):
         self.runs = runs  # [(run_dir, scene)]
@@ -530,28 +532,38 @@ class _Progress:
         self.bar = None
 
     def _state(self):
-        from compare.sweep import _finished
+        """(simulated time done, its total so far, runs done)."""
+        from compare.sweep import MARKER, _finished
 
-        t_done, n_done = 0.0, 0
+        t_done, total, n_done = 0.0, 0.0, 0
         for run_dir, scene in self.runs:
             t_end = scene.time.t_end
             if _finished(run_dir, scene) is not None:   # (a marker of a shorter run does not count)
-                t_done += t_end
+                try:
+                    with open(os.path.join(run_dir, MARKER)) as f:
+                        reached = max(t_end, float(json.load(f).get("t_end", t_end)))
+                except (OSError, ValueError):
+                    reached = t_end
+                t_done += reached
+                total += reached
                 n_done += 1
                 continue
             try:
                 n = len([p for p in os.listdir(os.path.join(run_dir, "snapshots")) if p.endswith(".h5")])
             except OSError:
                 n = 0
-            t_done += min(t_end, max(0, n - 1) * scene.time.output_interval)
-        return t_done, n_done
+            reached = max(0, n - 1) * scene.time.output_interval
+            t_done += reached
+            total += max(t_end, reached)
+        return t_done, total, n_done
 
     def _loop(self):
         while not self._stop.wait(self.interval):
             self._update()
 
     def _update(self):
-        t, n = self._state()
+        t, total, n = self._state()
+        self.bar.total = max(self.bar.total, round(total, 3))
         self.bar.n = round(t, 3)
         self.bar.set_postfix_str(f"{n}/{len(self.runs)} runs done", refresh=False)
         self.bar.refresh()

@@ -259,3 +259,20 @@ def test_needs_longer():
     assert R.needs_longer({"status": "not steady"}) and R.needs_longer({"status": "not steady, fitted"})
     assert not R.needs_longer({"status": "run failed"}) and not R.needs_longer({"status": "arrested"})
     assert not R.needs_longer({"status": "ok", "peclet_halves_z": float("nan")})
+
+
+def test_progress_counts_a_run_carried_past_its_end(tmp_path, tiny_preset):
+    """The bar's total grows with a run its task carries further (from the snapshots while it
+    runs, from the marker's end when done), so it does not sit at 100% meanwhile."""
+    from compare.sweep import MARKER, scene_key
+
+    scene = tiny_preset.scene(2.0)   # t_end 0.16, outputs every 0.01
+    running, done = tmp_path / "a", tmp_path / "b"
+    (running / "snapshots").mkdir(parents=True)
+    for k in range(25):   # t = 0 ... 0.24
+        (running / "snapshots" / f"{k:06d}.h5").touch()
+    done.mkdir()
+    (done / MARKER).write_text(json.dumps({"key": scene_key(scene), "engine_version": dem.ENGINE_VERSION,
+                                           "ok": True, "t_end": 0.24, "name": "b"}))
+    t, total, n = R._Progress([(str(running), scene), (str(done), scene)], enabled=False)._state()
+    assert t == pytest.approx(0.48) and total == pytest.approx(0.48) and n == 1
