@@ -302,11 +302,14 @@ def _add_reproduce(sub):
                         "preset's, 1 for quick, 0 for the others)")
 
 
-def _exit_status(rep):
+def _exit_status(rep, arrested_ok=False):
+    """4: a run or its analysis failed; 3: a run is not steady (or, unless ``arrested_ok``, its
+    flow stopped); 0: otherwise. A sweep passes ``arrested_ok``: one that crosses the angle
+    of repose stops flows on purpose, and its table and plot say where."""
     runs = [a.row for a in rep.analyses.values()]   # every run's own row (realisations too)
     if any(r["status"] in ("run failed", "analysis failed") for r in runs):
         return 4
-    if any(not r["steady"] for r in runs):
+    if any(not r["steady"] and not (arrested_ok and r["status"].startswith("arrested")) for r in runs):
         return 3
     return 0
 
@@ -331,7 +334,8 @@ def _add_sweep(sub):
             "Run the scenes of SWEEP.toml ([sweep] field = [values], mode grid or zip, a base "
             "preset, [scene] fixed changes) on Dask and write results.csv (the swept fields, "
             "then the columns of segcal reproduce) and results.json into --out. Exit status as "
-            "segcal reproduce. See docs/reproduce.md."
+            "segcal reproduce's (4: a run failed, 3: a run is not steady), but a flow that stopped "
+            "(arrested) is a result here, not a failure. See docs/reproduce.md."
         ),
     )
     p.add_argument("spec", metavar="SWEEP.toml", help="the sweep file")
@@ -364,7 +368,7 @@ def _run_sweep(args):
     rep = sweep(spec, args.out, scheduler=args.scheduler, workers=args.workers,
                 threads_per_run=args.threads_per_run, fit_unsteady=args.fit_unsteady, extend=args.extend,
                 realisations=args.realisations)
-    code = _exit_status(rep)
+    code = _exit_status(rep, arrested_ok=True)
     if code:
         raise SystemExit(code)
 

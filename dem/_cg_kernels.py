@@ -1,9 +1,9 @@
 """Numba kernels of the coarse-graining (eq. 5 integrated over x and y): Gaussian and
 Gaussian-CDF sums of many sources on a height grid.
 
-They replace numpy band matrices (``np.where`` + ``np.bincount`` per column), which spent
-~30 ms a snapshot of 1,500 particles on temporaries; here one pass per source evaluates each
-exp or erfc once for all columns. Sources are visited in order, so the sums are the same
+They replace numpy band matrices (``np.where`` + ``np.bincount`` per column), most of
+``dem.coarse_grain``'s 16 ms a snapshot of ~1,500 particles, spent on temporaries; here one
+pass per source evaluates each exp or erfc once for all columns (3.3 ms for both sums). Sources are visited in order, so the sums are the same
 for the same input (not bit for bit those of the numpy version: another order of addition).
 """
 

@@ -244,7 +244,6 @@ def coarse_grain(
         positions, diameters, small, area=area, z=z, width=width, velocities=velocities, fixed=fixed,
         contacts=contacts, gravity=gravity, particle_density=particle_density)
     ds = xr.Dataset({k: ("z", v) for k, v in data.items()}, coords={"z": zgrid})
-    ds.z.attrs.update(units="d_s", long_name="height above the base plane")
     annotate(ds)
     ds.attrs.update(attrs)
     return ds
@@ -378,7 +377,8 @@ _META = {
 
 
 def annotate(ds):
-    """Units and long names of the coarse-grained variables in ``ds`` (in place)."""
+    """Units and long names of the height and the coarse-grained variables in ``ds`` (in place)."""
+    ds.z.attrs.update(units="d_s", long_name="height above the base plane")
     for name, (units, long_name) in _META.items():
         if name in ds:
             ds[name].attrs.update(units=units, long_name=long_name)

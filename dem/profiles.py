@@ -122,7 +122,6 @@ def profiles_from_snapshots(snapshots, *, z=None, dz=0.1, width=0.5, stress="aut
         infos.append(info)
     keep = sorted(set.intersection(*(set(f) for f in fields)))
     ds = xr.Dataset({k: (("t", "z"), np.stack([f[k] for f in fields])) for k in keep}, coords={"z": grid})
-    ds.z.attrs.update(units="d_s", long_name="height above the base plane")
     annotate(ds)
     # the attributes every snapshot agrees on (as xr.concat's "drop_conflicts")
     ds.attrs.update({k: v for k, v in infos[0].items() if all(i.get(k) == v for i in infos)})

@@ -28,3 +28,23 @@ def test_solve_bad_input_is_a_clear_error(tmp_path, capsys):
     assert main(["solve", "--D-r", "-1", "--out", str(tmp_path / "x.png")]) == 2
     err = capsys.readouterr().err
     assert "D_r" in err and "must" in err
+
+
+def test_exit_status_of_reproduce_and_sweep():
+    """4 for a failure, 3 for a run not steady; a stopped flow is 3 for reproduce, a result (0)
+    for a sweep (one over the inclination stops flows on purpose)."""
+    from types import SimpleNamespace
+
+    from compare.cli import _exit_status
+
+    def rep(*rows):
+        return SimpleNamespace(analyses={str(k): SimpleNamespace(row=r) for k, r in enumerate(rows)})
+
+    ok = {"status": "ok", "steady": True}
+    stopped = {"status": "arrested", "steady": False}
+    creeping = {"status": "not steady, fitted", "steady": False}
+    failed = {"status": "run failed", "steady": False}
+    assert _exit_status(rep(ok, ok)) == 0
+    assert _exit_status(rep(ok, stopped)) == 3 and _exit_status(rep(ok, stopped), arrested_ok=True) == 0
+    assert _exit_status(rep(stopped, creeping), arrested_ok=True) == 3
+    assert _exit_status(rep(stopped, failed), arrested_ok=True) == 4
