@@ -11,7 +11,7 @@ ratios each figure shows).
   (``QUICK_T_END``: t = 1000 at ratios 1.7-2.0 to 4000 at 1.1) measured on two realisations
   carried to t = 1500-5000 so that every ratio reaches its steady state, and a run whose P_s
   still creeps through its window carried once 1.5x further (``extend = 1``); the whole
-  figure set on a 2-core machine well inside 15 minutes (7-10 min measured, docs/reproduce.md).
+  figure set on a 2-core machine well inside 15 minutes (6-10 min measured, docs/reproduce.md).
 - ``paper-depth``: quick's chute at the paper's depth (600 small particles, ~22 d_s) with the
   run lengths that depth needs (t = 3000 at ratio 2 to 8000 at 1.1): P_s within a few per
   cent of the paper's at 1.5 and 2.0 (docs/trade.md; its 10 d_s box reads 7-9% above the
