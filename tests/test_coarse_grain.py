@@ -3,7 +3,6 @@
 import numpy as np
 import pytest
 from scipy.integrate import trapezoid
-
 from scipy.special import ndtr
 
 from dem import _cg_kernels
