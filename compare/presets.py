@@ -299,12 +299,13 @@ def _depth14_box20():
     # ~14 d_s (400 and 500 small in the 10 d_s box within 4% of 600 at ratios 1.5 and 2.0),
     # and the 20 d_s box takes away most of the 10 d_s box's offset from the paper's box.
     # Measured with two seeds: all ten steady at these lengths in both, none extended, 17 min
-    # 10 s on 2 cores for one set; the means 0.99-1.13 of paper-depth-box20, 0.90-1.05 of the
-    # paper's eq. (13); eq. (13) P_max 7.61, k 4.42.
+    # 10 s on 2 cores for one set (15 min 33 s end to end since the faster coarse-graining);
+    # the means 0.99-1.13 of paper-depth-box20, 0.90-1.05 of the paper's eq. (13); eq. (13)
+    # P_max 7.61, k 4.42.
     return _resized(_quick(), "depth14-box20", n_small=800, length=20.0, summary=(
         "depth14-box20 (docs/trade.md, 'P_s against the depth'): quick's chute (caption law at t_c "
         "0.02, dt = t_c/10, mixed start) 14 d_s deep in a 20 x 5 d_s box, 800 small particles, quick's "
-        "run lengths t = 1000 (ratios 1.7-2.0) to 4000 (1.1) and its one extension; ~17 min on 2 "
+        "run lengths t = 1000 (ratios 1.7-2.0) to 4000 (1.1) and its one extension; ~15.5 min on 2 "
         "cores, P_s within 0.99-1.13 of paper-depth-box20 (two seeds)"))
 
 

@@ -98,10 +98,11 @@ class Simulation:
             import warnings
 
             warnings.warn(
-                f"time.dt_over_tc = {scene.time.dt_over_tc:g} is coarser than t_c / 10, the coarsest "
-                "the trade study measured: a dense chute goes unstable (TimeStepTooLarge) from 0.21 "
-                "with the as-run law and 0.48 with the caption law, and just below that it runs "
-                "without an error but up to 83% faster (docs/extremes.md)", stacklevel=2)
+                f"time.dt_over_tc = {scene.time.dt_over_tc:g} is coarser than t_c / 10, the presets' "
+                "step: a dense chute goes unstable (TimeStepTooLarge) from 0.21 with the as-run law "
+                "and 0.48 with the caption law, and just below that it runs without an error but up "
+                "to 83% faster (docs/extremes.md); the caption law at t_c 0.02 was measured sound at "
+                "0.125 and 0.2 (docs/trade.md)", stacklevel=2)
         self.scene = scene
         self.parts = build(scene) if _parts is None else _parts   # in particle order
         self.engine = _engine_for_scene(scene, self.parts, prime=_prime, threads=threads)
