@@ -533,17 +533,14 @@ class _Progress:
 
     def _state(self):
         """(simulated time done, its total so far, runs done)."""
-        from compare.sweep import MARKER, _finished
+        from compare.sweep import _finished_record
 
         t_done, total, n_done = 0.0, 0.0, 0
         for run_dir, scene in self.runs:
             t_end = scene.time.t_end
-            if _finished(run_dir, scene) is not None:   # (a marker of a shorter run does not count)
-                try:
-                    with open(os.path.join(run_dir, MARKER)) as f:
-                        reached = max(t_end, float(json.load(f).get("t_end", t_end)))
-                except (OSError, ValueError):
-                    reached = t_end
+            record = _finished_record(run_dir, scene)   # (a marker of a shorter run does not count)
+            if record is not None:
+                reached = max(t_end, float(record["t_end"]))
                 t_done += reached
                 total += reached
                 n_done += 1
@@ -757,17 +754,16 @@ def _run_extending(scenes, preset, out_dir, *, extend, echo, task=None, **kw):
             # later rounds carry on with the first round's threads (a round of one run would get
             # every core, and other bytes than a run made that long at once)
             kw["threads_per_run"] = default_threads(len(scenes), kw.get("workers"))
+    def carried(name, result):   # how far the worker carried a run (or an earlier call did)
+        lengths[name] = _recorded_lengths(result, scenes[name], extend)
+        scenes[name] = scenes[name].replace(time={"t_end": lengths[name][-1]})
+        return scenes[name]
+
     while todo:
         first = len(results) == 0
-
-        def carried(name, result, _first=first):
-            if _first:   # how far the worker carried it (or an earlier call did)
-                lengths[name] = _recorded_lengths(result, scenes[name], extend)
-                scenes[name] = scenes[name].replace(time={"t_end": lengths[name][-1]})
-            return scenes[name]
-
         done, analysed, spent = _run_and_analyse(todo, preset, out_dir, echo=echo, task=submitted if first else task,
-                                                 ratio_of=lambda s: s.particles.size_ratio, carried=carried, **kw)
+                                                 ratio_of=lambda s: s.particles.size_ratio,
+                                                 carried=carried if first else None, **kw)
         results.update((r.name, r) for r in done)
         analyses.update(analysed)
         for k, v in spent.items():

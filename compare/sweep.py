@@ -157,10 +157,9 @@ def default_threads(n_runs, workers=None) -> int:
     return max(1, cores // (int(workers) if workers is not None else min(cores, n_runs)))
 
 
-def _finished(run_dir, scene, name=None):
-    """The RunResult (named ``name`` when given: a directory copied under another run's name
-    keeps the name it was made under in its marker) stored by a finished run of this scene by this
-    engine that went at least to the scene's t_end, or None."""
+def _finished_record(run_dir, scene):
+    """The marker (a dict; its ``t_end`` how far the run went) of a finished run of this scene by
+    this engine that went at least to the scene's t_end, or None."""
     path = os.path.join(run_dir, MARKER)
     if not os.path.exists(path):
         return None
@@ -171,6 +170,16 @@ def _finished(run_dir, scene, name=None):
         return None
     if (record.get("key") != scene_key(scene) or record.get("engine_version") != _engine_version()
             or not record.get("ok") or not record.get("t_end", -1.0) >= scene.time.t_end - 0.5 * scene.dt):
+        return None
+    return record
+
+
+def _finished(run_dir, scene, name=None):
+    """The RunResult (named ``name`` when given: a directory copied under another run's name
+    keeps the name it was made under in its marker) stored by a finished run of this scene by this
+    engine that went at least to the scene's t_end (:func:`_finished_record`), or None."""
+    record = _finished_record(run_dir, scene)
+    if record is None:
         return None
     return RunResult(record["name"] if name is None else name, run_dir, True, value=record.get("value"),
                      reused=True)
