@@ -667,7 +667,10 @@ def fit_profiles(profiles, *, window=None, n_blocks=5, kappa=0.01, require_stead
     tau = integrated_time(sel.t.values, coms) if coms else 0.0
     duration = float(sel.t.values[-1] - sel.t.values[0]) if n_times > 1 else 0.0
     n_use = independent_blocks(duration, tau, n_blocks) if n_blocks >= 4 else n_blocks
-    blocks = block_average(profiles, n_use, t0, t1) if 4 <= n_blocks <= n_times else None
+    # phi is all the blocks are fitted for: its volumes alone (the other ~30 fields' block
+    # means were most of the analysis' time)
+    volumes = [k for k in ("volume_small", "volume") if k in profiles]
+    blocks = block_average(profiles[volumes], n_use, t0, t1) if 4 <= n_blocks <= n_times else None
     block_tau = tau / (duration / n_use) if blocks is not None and duration > 0 and tau > 0 else None
     out = {"steady": st, "window": (t0, t1), "average": avg, "bounds": bounds,
            "size_ratio": profiles.attrs.get("size_ratio"), "tau": tau,

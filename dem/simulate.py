@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _kernels as K
-from ._io import atomic_write_h5
+from ._io import atomic_write_h5, fsync_paths
 from .build import ParticleSet, build
 from .engine import MODEL_CODES, STATE_ARRAYS, Engine
 from .scene import Scene
@@ -248,11 +248,22 @@ def _physics(scene: Scene) -> Scene:
     return scene.replace(time={"t_end": 0.0})
 
 
-def _output(run_dir, k, sim, on_snapshot):
+def _output(run_dir, k, sim, on_snapshot, unsynced):
+    """Write snapshot k; its fsync waits in ``unsynced`` for the next checkpoint (:func:`_checkpoint`)."""
     snap = sim.snapshot()
-    write_snapshot(snapshot_path(run_dir, k), snap)
+    path = snapshot_path(run_dir, k)
+    write_snapshot(path, snap, durable=False)
+    unsynced.append(path)
     if on_snapshot is not None:
         on_snapshot(snap)
+
+
+def _checkpoint(sim, path, unsynced):
+    """The snapshots written since the last checkpoint on disk first, then the checkpoint: a
+    checkpoint never stands for snapshots a crash of the machine could have lost."""
+    fsync_paths(unsynced)
+    unsynced.clear()
+    sim.save_checkpoint(path)
 
 
 def simulate(scene: Scene, run_dir, *, t_end: float | None = None, progress: bool = True,
@@ -297,6 +308,7 @@ def simulate(scene: Scene, run_dir, *, t_end: float | None = None, progress: boo
     outs = _Grid(scene.time.output_interval, dt)
     cks = _Grid(scene.time.checkpoint_interval, dt)
     end_step = int(round(t_end / dt))
+    unsynced = []   # snapshots written, not yet fsynced
 
     if os.path.exists(ckpt):
         old = Scene.from_toml(os.path.join(run_dir, "scene.toml"))
@@ -312,7 +324,7 @@ def simulate(scene: Scene, run_dir, *, t_end: float | None = None, progress: boo
         sim = Simulation(scene, threads=threads)
         log.write(f"start: {sim.n_flow} flowing + {len(sim.diameters) - sim.n_flow} base particles, "
                   f"dt = {dt:.6g}, model = {scene.contact.model}")
-        _output(run_dir, 0, sim, on_snapshot)
+        _output(run_dir, 0, sim, on_snapshot, unsynced)
     scene.to_toml(os.path.join(run_dir, "scene.toml"))
 
     bar = None
@@ -332,9 +344,9 @@ def simulate(scene: Scene, run_dir, *, t_end: float | None = None, progress: boo
             s = sim.step_count
             k = outs.index_at(s)
             if k is not None:
-                _output(run_dir, k, sim, on_snapshot)
+                _output(run_dir, k, sim, on_snapshot, unsynced)
             if cks.index_at(s) is not None and s != end_step:
-                sim.save_checkpoint(ckpt)
+                _checkpoint(sim, ckpt, unsynced)
             if bar is not None:
                 el = _time.perf_counter() - t0
                 bar.n = float(sim.time)
@@ -344,7 +356,7 @@ def simulate(scene: Scene, run_dir, *, t_end: float | None = None, progress: boo
         if bar is not None:
             bar.close()
     if sim.step_count != s0 or not os.path.exists(ckpt):   # (nothing ran: the checkpoint stands)
-        sim.save_checkpoint(ckpt)
+        _checkpoint(sim, ckpt, unsynced)
     el = _time.perf_counter() - t0
     log.write(f"end at step {sim.step_count} (t = {sim.time:.6g}); {sim.step_count - s0} steps in {el:.3g} s")
     return sim

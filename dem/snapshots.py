@@ -109,8 +109,9 @@ def snapshot_path(run_dir, index: int) -> str:
     return os.path.join(os.fspath(run_dir), "snapshots", f"snap_{index:06d}.h5")
 
 
-def write_snapshot(path, snap: Snapshot) -> None:
-    """Write one snapshot atomically (HDF5)."""
+def write_snapshot(path, snap: Snapshot, *, durable=True) -> None:
+    """Write one snapshot atomically (HDF5); fsynced unless ``durable`` is False (then the
+    caller fsyncs it later: :func:`dem._io.fsync_paths`)."""
 
     def w(f):
         f.attrs["format"] = _FORMAT
@@ -120,7 +121,7 @@ def write_snapshot(path, snap: Snapshot) -> None:
                     "contact_i", "contact_j", "contact_force", "contact_branch"):
             f.create_dataset(key, data=np.ascontiguousarray(getattr(snap, key)))
 
-    atomic_write_h5(path, w)
+    atomic_write_h5(path, w, durable=durable)
 
 
 def read_snapshot(path) -> Snapshot:
@@ -138,6 +139,28 @@ def read_snapshot(path) -> Snapshot:
                     "contact_i", "contact_j", "contact_force", "contact_branch"):
             kw[key] = f[key][()]
     return Snapshot(**kw)
+
+
+#: path -> ((st_mtime_ns, st_size, st_ino), t): the times read so far in this process
+_TIMES: dict = {}
+
+
+def snapshot_time(path) -> float:
+    """The time of one snapshot file (its ``t`` attribute), remembered for this process while
+    the file's modification time, size and inode stay the same (a rewritten file is read
+    again). Opening each of a run's 1600 files took ~0.15 s a call, and an analysis with its
+    figures asked for a run's times up to four times."""
+    st = os.stat(path)
+    stamp = (st.st_mtime_ns, st.st_size, st.st_ino)
+    hit = _TIMES.get(path)
+    if hit is not None and hit[0] == stamp:
+        return hit[1]
+    import h5py
+
+    with h5py.File(path, "r") as f:
+        t = float(f.attrs["t"])
+    _TIMES[path] = (stamp, t)
+    return t
 
 
 class Run:
@@ -164,15 +187,9 @@ class Run:
 
     @property
     def times(self) -> np.ndarray:
-        """Output times [sqrt(d_s/g)], increasing."""
+        """Output times [sqrt(d_s/g)], increasing (:func:`snapshot_time` of each file)."""
         if self._times is None:
-            import h5py
-
-            ts = []
-            for p in self.paths:
-                with h5py.File(p, "r") as f:
-                    ts.append(float(f.attrs["t"]))
-            self._times = np.array(ts)
+            self._times = np.array([snapshot_time(p) for p in self.paths])
         return self._times
 
     def __len__(self):

@@ -1,6 +1,8 @@
 """Runs of small chutes: they flow, lose nothing, resume bit for bit, and write a readable run directory."""
 
+import dataclasses
 import os
+import sys
 
 import h5py
 import numpy as np
@@ -8,6 +10,7 @@ import pytest
 
 import dem
 from compare.cli import main as segcal
+from dem.snapshots import write_snapshot
 
 
 def _tiny(**kw):
@@ -57,6 +60,39 @@ def test_resume_gives_the_same_bytes_as_an_uninterrupted_run(tmp_path, threads):
     for name in snaps_a:
         _h5_equal(a / "snapshots" / name, b / "snapshots" / name)
     _h5_equal(a / "checkpoint.h5", b / "checkpoint.h5")
+
+
+def test_every_snapshot_is_fsynced_before_the_checkpoint_after_it(tmp_path, monkeypatch):
+    simulate_mod = sys.modules["dem.simulate"]   # (dem.simulate is the function)
+
+    events = []
+    fsync = simulate_mod.fsync_paths
+    save = dem.Simulation.save_checkpoint
+    monkeypatch.setattr(simulate_mod, "fsync_paths", lambda paths: (events.extend(("fsync", p) for p in paths),
+                                                                    fsync(paths)))
+    monkeypatch.setattr(dem.Simulation, "save_checkpoint", lambda self, path: (events.append(("ckpt", None)),
+                                                                               save(self, path)))
+    dem.simulate(_tiny(), tmp_path / "run", progress=False)
+    written = sorted(str(p) for p in (tmp_path / "run" / "snapshots").iterdir())
+    synced = [p for kind, p in events if kind == "fsync"]
+    assert sorted(synced) == written and len(written) == 5          # each once
+    assert [k for k, _ in events].count("ckpt") == 3                 # t = 0.15, 0.3 and the end
+    assert events[-1] == ("ckpt", None)                              # none left unsynced after the last
+    for i, (kind, _) in enumerate(events):
+        if kind == "ckpt":   # every snapshot written before this checkpoint was synced before it
+            before = {p for k, p in events[:i] if k == "fsync"}
+            t_ckpt = len([e for e in events[:i] if e[0] == "ckpt"])
+            assert len(before) == {0: 2, 1: 4, 2: 5}[t_ckpt]
+
+
+def test_snapshot_times_are_read_again_when_a_file_changes(tmp_path):
+    scene = _tiny().replace(time={"t_end": 0.2})
+    dem.simulate(scene, tmp_path / "run", progress=False)
+    run = dem.open_run(tmp_path / "run")
+    times = run.times.copy()
+    np.testing.assert_allclose(times, [0.0, 0.1, 0.2], atol=scene.dt)
+    write_snapshot(run.paths[1], dataclasses.replace(run[1], t=0.125))   # rewritten (a new file)
+    assert list(dem.open_run(tmp_path / "run").times) == [times[0], 0.125, times[2]]
 
 
 def test_a_checkpoint_without_the_shear_frame_resumes(tmp_path):
