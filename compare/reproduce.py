@@ -626,15 +626,29 @@ class Reproduction:
 def _run_and_analyse(scenes, preset, out_dir, *, task, scheduler, workers, threads_per_run,
                      progress, fit_unsteady, echo, ratio_of, carried=None):
     """Run ``scenes`` (:func:`compare.sweep.run_sweep`) and analyse each run up to the end of
-    its scene, or of ``carried(name, result)``'s (a run its task carried further)."""
+    its scene, or of ``carried(name, result)``'s (a run its task carried further), as soon as
+    it ends, while the workers go on with the others (the runs of a set end one by one, the
+    last alone on its worker, with a core to spare)."""
     from compare.sweep import run_sweep, scene_key
 
     runs_dir = Path(out_dir) / RUNS_DIR
     todo = [(str(runs_dir / f"{name}-{scene_key(s)}"), s) for name, s in scenes.items()]
+    analyses, spent = {}, [0.0]
+
+    def analyse(r):
+        t = time.perf_counter()
+        scene = scenes[r.name] if carried is None else carried(r.name, r)
+        a = _safe_analyse(r, preset, ratio_of(scene), fit_unsteady, until=run_end(scene))
+        a.run = {"name": r.name, "run_dir": r.run_dir, "ok": r.ok, "reused": r.reused,
+                 "error": r.error, "elapsed": r.elapsed, "value": r.value,
+                 "scene": scene.to_dict(), "steady_reason": a.row["note"]}
+        analyses[r.name] = a
+        spent[0] += time.perf_counter() - t
+
     t0 = time.perf_counter()
     with _Progress(todo, enabled=progress):
         results = run_sweep(scenes, runs_dir, task=task, scheduler=scheduler, workers=workers,
-                            threads_per_run=threads_per_run, progress=False)
+                            threads_per_run=threads_per_run, progress=False, on_result=analyse)
     t_sim = time.perf_counter() - t0
     reused = sum(r.reused for r in results)
     echo(f"reproduce: {len(results)} runs ({reused} reused, {sum(not r.ok for r in results)} failed) "
@@ -642,17 +656,10 @@ def _run_and_analyse(scenes, preset, out_dir, *, task, scheduler, workers, threa
     for r in results:
         if not r.ok:
             echo(f"reproduce: run {r.name} FAILED: {r.error}")
-    t1 = time.perf_counter()
-    analyses = {}
-    for r in results:
-        scene = scenes[r.name] if carried is None else carried(r.name, r)
-        a = _safe_analyse(r, preset, ratio_of(scene), fit_unsteady, until=run_end(scene))
-        a.run = {"name": r.name, "run_dir": r.run_dir, "ok": r.ok, "reused": r.reused,
-                 "error": r.error, "elapsed": r.elapsed, "value": r.value,
-                 "scene": scene.to_dict(), "steady_reason": a.row["note"]}
-        analyses[r.name] = a
-        echo("reproduce: " + _row_text(a.row))
-    return results, analyses, {"simulate": t_sim, "analyse": time.perf_counter() - t1}
+    for r in results:   # the lines in the scenes' order, whatever order the runs ended in
+        echo("reproduce: " + _row_text(analyses[r.name].row))
+    # "analyse": the analyses' own time, most of it while later runs were still on the workers
+    return results, {r.name: analyses[r.name] for r in results}, {"simulate": t_sim, "analyse": spent[0]}
 
 
 def _row_text(row):

@@ -226,7 +226,7 @@ def _start_local_cluster(workers, threads):
 
 
 def run_sweep(scenes, out_dir, *, task=simulate_task, scheduler=None, workers=None,
-              threads_per_run=None, progress=True, reuse=True):
+              threads_per_run=None, progress=True, reuse=True, on_result=None):
     """Run every scene into ``out_dir/NAME-KEY`` on Dask; failures are reported, not raised.
 
     Parameters
@@ -255,6 +255,11 @@ def run_sweep(scenes, out_dir, *, task=simulate_task, scheduler=None, workers=No
     reuse : bool, optional
         Skip runs whose directory holds a finished run of the same scene by the same DEM
         engine (``dem.ENGINE_VERSION``; default True).
+    on_result : callable, optional
+        Called in this process with each :class:`RunResult` as soon as it is known (the
+        reused runs once the others are submitted, then each run as it ends, failed ones too),
+        while the other runs go on: e.g. to analyse a run while the workers still simulate
+        the rest. An exception it raises ends the sweep.
 
     Returns
     -------
@@ -290,11 +295,15 @@ def run_sweep(scenes, out_dir, *, task=simulate_task, scheduler=None, workers=No
         # threads from the whole sweep's layout, not from what is left: a run resumed alone
         # (the others reused) keeps the thread count, hence the bytes, of an uninterrupted sweep
         threads = int(threads_per_run) if threads_per_run is not None else default_threads(len(named), workers)
-        results.update(_submit_all(todo, task, scheduler, n_workers, threads, progress, len(named)))
+        results.update(_submit_all(todo, task, scheduler, n_workers, threads, progress, len(named), on_result,
+                                   reused=list(results.values())))
+    elif on_result is not None:
+        for result in results.values():
+            on_result(result)
     return [results[name] for name, _, _ in named]
 
 
-def _submit_all(todo, task, scheduler, n_workers, threads, progress, total):
+def _submit_all(todo, task, scheduler, n_workers, threads, progress, total, on_result=None, reused=()):
     from distributed import Client, as_completed
 
     if scheduler is not None:
@@ -311,6 +320,9 @@ def _submit_all(todo, task, scheduler, n_workers, threads, progress, total):
         futures = {client.submit(_execute, task, name, scene, run_dir, threads, pure=False, priority=-rank,
                                  key=f"segcal-run-{name}-{time.time_ns()}"): (name, run_dir)
                    for rank, (name, run_dir, scene) in enumerate(todo)}
+        if on_result is not None:   # the reused runs once the others are on their way
+            for result in reused:
+                on_result(result)
         for future in as_completed(futures):
             name, run_dir = futures[future]
             try:
@@ -323,6 +335,8 @@ def _submit_all(todo, task, scheduler, n_workers, threads, progress, total):
                 bar.update(1)
                 if not result.ok:
                     bar.write(f"sweep: run {name} failed: {result.error}", file=sys.stderr)
+            if on_result is not None:
+                on_result(result)
     finally:
         if bar is not None:
             bar.close()

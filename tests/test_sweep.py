@@ -206,3 +206,45 @@ def test_a_run_left_alone_keeps_the_sweeps_thread_count(tmp_path, scenes):
                               progress=False)
     cores = os.cpu_count() or 1
     assert reused.reused and a.ok and a.value["threads"] == max(1, cores // min(cores, 2))
+
+
+_first_seen = None   # threading.Event set by on_result when it sees the first run's result
+
+
+def _waiting_task(scene, run_dir, threads):
+    if scene.time.t_end > 0.03:   # the dearest: runs first, ends at once
+        return "first"
+    return "told" if _first_seen.wait(timeout=60) else "not told"
+
+
+def test_on_result_hears_of_each_run_while_the_others_go_on(tmp_path, scenes):
+    import threading
+
+    import compare.sweep as sweep
+    from distributed import LocalCluster
+
+    global _first_seen
+    _first_seen = threading.Event()
+    todo = {"first": dem.Scene.tiny(1.5, n_small=40, t_end=0.04), "second": dem.Scene.tiny(2.0, n_small=40, t_end=0.02),
+            "old": scenes["a"]}
+    old_dir = tmp_path / f"old-{scene_key(scenes['a'])}"
+    old_dir.mkdir()
+    sweep._write_marker(str(old_dir), scenes["a"], RunResult("old", str(old_dir), True, value="reused"))
+    heard = []
+
+    def on_result(r):
+        heard.append((r.name, r.value, r.reused))
+        if r.name == "first":
+            _first_seen.set()
+
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
+        results = run_sweep(todo, tmp_path, task=_waiting_task, scheduler=cluster.scheduler_address,
+                            progress=False, on_result=on_result)
+    # "second" ran after on_result had heard of "first": it was called as "first" ended
+    assert [r.value for r in results] == ["first", "told", "reused"]
+    assert sorted(heard) == [("first", "first", False), ("old", "reused", True), ("second", "told", False)]
+    assert heard.index(("first", "first", False)) < heard.index(("second", "told", False))
+    # all reused: each heard of once, no cluster
+    again = []
+    run_sweep(todo, tmp_path, task=_waiting_task, progress=False, on_result=again.append)
+    assert sorted(r.name for r in again) == ["first", "old", "second"] and all(r.reused for r in again)
