@@ -223,7 +223,8 @@ def test_presets():
     assert box20.base.replace(box={"length": 10.0}, particles={"n_small": 600}) == deep.base
     # quick's chute 14 d_s deep in the 20 d_s box, quick's run lengths and extension (docs/trade.md)
     d14 = get_preset("depth14-box20")
-    assert d14.base.replace(box={"length": 10.0}, particles={"n_small": 270}) == q.base
+    assert d14.base.replace(box={"length": 10.0}, particles={"n_small": 270}, time={"output_interval": 2.5}) == q.base
+    assert d14.base.time.output_interval == 5.0   # half quick's snapshots (docs/trade.md)
     assert d14.t_end_by_ratio == q.t_end_by_ratio and d14.extend == 1 and not d14.provisional
     from compare.cli import PRESETS as CLI_PRESETS
     assert CLI_PRESETS == preset_names()   # the command's choices are the presets
