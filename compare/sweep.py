@@ -214,15 +214,29 @@ def _particle_steps(scene):
     return scene.n_flowing * scene.time.t_end / scene.dt
 
 
+#: Dask settings of the LocalCluster a sweep starts: its statistical profiler (every 10 ms),
+#: event-loop health tick (every 20 ms), memory and system monitors (100 and 500 ms) took ~8% of
+#: a core in the scheduler, nannies and two workers while the runs went on, ~1.2% with these
+#: (measured on the 2-core machine, docs/sweep.md): ~3% of a 2-core set's wall time. The runs
+#: are minutes long, their memory steady, and no dashboard is shown, so nothing is lost.
+QUIET_DASK = {"distributed.worker.profile.enabled": False,
+              "distributed.admin.tick.interval": "1s",
+              "distributed.worker.memory.monitor-interval": "1s",
+              "distributed.admin.system-monitor.interval": "2s"}
+
+
 def _start_local_cluster(workers, threads):
     import logging
 
+    import dask
     from distributed import Client, LocalCluster
 
     env = {"NUMBA_NUM_THREADS": str(threads), "OMP_NUM_THREADS": str(threads)}
-    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, env=env,
-                           dashboard_address=None, silence_logs=logging.ERROR)
-    return Client(cluster), cluster
+    with dask.config.set(QUIET_DASK):   # the nannies hand it to their workers
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, env=env,
+                               dashboard_address=None, silence_logs=logging.ERROR)
+        client = Client(cluster)
+    return client, cluster
 
 
 def run_sweep(scenes, out_dir, *, task=simulate_task, scheduler=None, workers=None,

@@ -248,3 +248,18 @@ def test_on_result_hears_of_each_run_while_the_others_go_on(tmp_path, scenes):
     again = []
     run_sweep(todo, tmp_path, task=_waiting_task, progress=False, on_result=again.append)
     assert sorted(r.name for r in again) == ["first", "old", "second"] and all(r.reused for r in again)
+
+
+def _worker_config(scene, run_dir, threads):
+    import dask
+
+    from compare.sweep import QUIET_DASK
+
+    return {k: dask.config.get(k) for k in QUIET_DASK}
+
+
+def test_the_local_cluster_runs_without_dask_s_profiler_and_fast_ticks(tmp_path, scenes):
+    from compare.sweep import QUIET_DASK
+
+    (result,) = run_sweep({"a": scenes["a"]}, tmp_path, task=_worker_config, workers=1, progress=False)
+    assert result.ok and result.value == QUIET_DASK   # set on the worker processes too
