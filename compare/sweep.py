@@ -302,8 +302,8 @@ def run_sweep(scenes, out_dir, *, task=simulate_task, scheduler=None, workers=No
         else:
             todo.append((name, run_dir, scene))
     if todo:
-        # the dearest first (and Dask runs them in that order): the longest run does not start
-        # last while the other workers idle
+        # the dearest first (_submit_all starts them in that order): the longest run does not
+        # start last while the other workers idle
         todo.sort(key=lambda item: -_particle_steps(item[2]))
         n_workers = int(workers) if workers is not None else max(1, min(cores, len(todo)))
         # threads from the whole sweep's layout, not from what is left: a run resumed alone
@@ -315,6 +315,14 @@ def run_sweep(scenes, out_dir, *, task=simulate_task, scheduler=None, workers=No
         for result in results.values():
             on_result(result)
     return [results[name] for name, _, _ in named]
+
+
+def _slots(client, n_workers=None):
+    """How many runs to have out at once: ``n_workers`` on our own LocalCluster (one run per
+    worker), else the cluster's threads now (workers may come and go), at least 1."""
+    if n_workers is not None:
+        return n_workers
+    return max(1, sum(client.nthreads().values()))
 
 
 def _submit_all(todo, task, scheduler, n_workers, threads, progress, total, on_result=None, reused=()):
@@ -329,16 +337,31 @@ def _submit_all(todo, task, scheduler, n_workers, threads, progress, total, on_r
         from tqdm.auto import tqdm
 
         bar = tqdm(total=total, initial=total - len(todo), unit="run", desc="sweep", file=sys.stderr)
-    results = {}
+    results, futures, waiting = {}, {}, list(reversed(todo))
+    finished = as_completed()
+
+    def submit_up_to(slots):
+        # No more runs out than workers can take: the scheduler hands out what it is given at
+        # once, a few runs each (ten runs have no queue there), and a worker then works through
+        # its own share while another idles, or starts a cheaper run before a dearer one.
+        # Held back here, each run starts in ``todo``'s order, dearest first, on the first free
+        # worker.
+        while waiting and len(futures) < slots:
+            name, run_dir, scene = waiting.pop()
+            future = client.submit(_execute, task, name, scene, run_dir, threads, pure=False,
+                                   key=f"segcal-run-{name}-{time.time_ns()}")
+            futures[future] = (name, run_dir)
+            finished.add(future)
+
     try:
-        futures = {client.submit(_execute, task, name, scene, run_dir, threads, pure=False, priority=-rank,
-                                 key=f"segcal-run-{name}-{time.time_ns()}"): (name, run_dir)
-                   for rank, (name, run_dir, scene) in enumerate(todo)}
+        submit_up_to(_slots(client, n_workers if cluster is not None else None))
         if on_result is not None:   # the reused runs once the others are on their way
             for result in reused:
                 on_result(result)
-        for future in as_completed(futures):
-            name, run_dir = futures[future]
+        for future in finished:
+            name, run_dir = futures.pop(future)
+            # the next run out before this one's result is looked at: no worker waits for it
+            submit_up_to(_slots(client, n_workers if cluster is not None else None))
             try:
                 result = future.result()
             except Exception as err:  # noqa: BLE001 - the worker died, or the task could not be sent

@@ -139,6 +139,44 @@ def test_the_dearest_run_starts_first(tmp_path):
     assert _started == sorted(t_ends, reverse=True)         # run longest first
 
 
+_spans = []
+
+
+def _sleeping_task(scene, run_dir, threads):
+    import time
+
+    start = time.perf_counter()
+    time.sleep(scene.time.t_end * 10)
+    _spans.append((scene.time.t_end, start, time.perf_counter()))
+    return scene.time.t_end
+
+
+def test_each_run_starts_dearest_first_on_the_first_free_worker(tmp_path):
+    # Two workers, five runs: Dask alone would hand each worker its share at once (ten runs
+    # are no queue for its scheduler), and a worker would start its cheaper run while the
+    # other still held a dearer one waiting.
+    from distributed import LocalCluster
+
+    t_ends = (0.01, 0.04, 0.02, 0.03, 0.015)
+    scenes = {f"r{k}": dem.Scene.tiny(1.5, n_small=40, t_end=t) for k, t in enumerate(t_ends)}
+    _spans.clear()
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
+                      dashboard_address=None) as cluster:
+        results = run_sweep(scenes, tmp_path, task=_sleeping_task, scheduler=cluster.scheduler_address,
+                            progress=False)
+    assert [r.value for r in results] == list(t_ends)
+    spans = sorted(_spans, key=lambda s: s[1])
+    order = [t for t, _, _ in spans]
+    dearest = sorted(t_ends, reverse=True)
+    assert set(order[:2]) == set(dearest[:2]) and order[2:] == dearest[2:]
+    for t, start, _ in spans:   # never more than the two workers' runs out at once
+        assert sum(s <= start + 1e-3 and e > start + 1e-3 for _, s, e in spans) <= 2, t
+    # each later run started as one of the earlier ones ended, not behind it on a busy worker
+    ends = sorted(e for _, _, e in spans)
+    for k, (_, start, _) in enumerate(spans[2:]):
+        assert start >= ends[k] - 1e-3
+
+
 def test_the_key_leaves_out_the_end_time(scenes):
     scene = scenes["a"]
     assert scene_key(scene.replace(time={"t_end": 0.5})) == scene_key(scene)
