@@ -62,6 +62,19 @@ def test_resume_gives_the_same_bytes_as_an_uninterrupted_run(tmp_path, threads):
     _h5_equal(a / "checkpoint.h5", b / "checkpoint.h5")
 
 
+def test_the_output_interval_does_not_change_the_trajectory(tmp_path):
+    # a preset that outputs half as often (depth14-box20, docs/trade.md) has its every other
+    # snapshot, the same bytes, and the same end state
+    every, half = tmp_path / "every", tmp_path / "half"
+    dem.simulate(_tiny(), every, progress=False)
+    dem.simulate(_tiny().replace(time={"output_interval": 0.2}), half, progress=False)
+    kept, all_ = sorted(os.listdir(half / "snapshots")), sorted(os.listdir(every / "snapshots"))
+    assert len(kept) == 3 and len(all_) == 5
+    for k, name in enumerate(kept):   # (named by their number in the run)
+        _h5_equal(every / "snapshots" / all_[2 * k], half / "snapshots" / name)
+    _h5_equal(every / "checkpoint.h5", half / "checkpoint.h5")
+
+
 def test_every_snapshot_is_fsynced_before_the_checkpoint_after_it(tmp_path, monkeypatch):
     simulate_mod = sys.modules["dem.simulate"]   # (dem.simulate is the function)
 
