@@ -38,10 +38,26 @@ def cut_end(scene, fraction):
     return t, run_end(scene.replace(time={"t_end": t}))
 
 
+def cut_rows(runs, preset, fraction, *, fit_unsteady=False):
+    """``[(t_cut, row)]`` of ``runs`` (``[(scene, run_dir, name)]``) each cut at ``fraction``
+    of its t_end, analysed as `segcal reproduce` analyses a run of that length; and the
+    set's flowing particle-steps to the cuts."""
+    from compare.reproduce import analyse_run
+
+    rows, steps = [], 0.0
+    for scene, run_dir, name in runs:
+        t, until = cut_end(scene, fraction)
+        a = analyse_run(run_dir, preset, size_ratio=scene.particles.size_ratio, name=name, until=until,
+                        fit_unsteady=fit_unsteady)
+        rows.append((t, a.row))
+        steps += scene.particles.n_flowing * round(t / scene.dt)
+    return rows, steps
+
+
 def main(argv=None):
     import dem
     from compare.presets import get_preset
-    from compare.reproduce import analyse_run, fit_saturation_rows
+    from compare.reproduce import fit_saturation_rows
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("dir", help="a finished segcal reproduce directory")
@@ -57,13 +73,7 @@ def main(argv=None):
 
     table, steps = {}, {}
     for f in args.fractions:
-        rows, total = [], 0.0
-        for scene, run_dir, name in runs:
-            t, until = cut_end(scene, f)
-            a = analyse_run(run_dir, preset, size_ratio=scene.particles.size_ratio, name=name, until=until)
-            rows.append((t, a.row))
-            total += scene.particles.n_flowing * round(t / scene.dt)
-        table[f], steps[f] = rows, total
+        table[f], steps[f] = cut_rows(runs, preset, f)
         print(f"# fraction {f:g} done", file=sys.stderr)
 
     full = {r["size_ratio"]: r["peclet"] for _, r in table[args.fractions[0]]}
