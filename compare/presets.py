@@ -301,15 +301,17 @@ def _depth14_box20():
     # Measured with two seeds: all ten steady at these lengths in both, none extended, 17 min
     # 10 s on 2 cores for one set (15 min 33 s end to end since the faster coarse-graining);
     # the means 0.99-1.13 of paper-depth-box20, 0.90-1.05 of the paper's eq. (13); eq. (13)
-    # P_max 7.61, k 4.42. Outputs every 5 instead of quick's 2.5 (as paper-depth): the same two
-    # seeds' profiles taken every 5 give P_s within -1.4% to +0.8% of every 2.5's (rms 0.4%),
-    # the same intervals and steady times, at half the snapshots to write and coarse-grain
-    # (docs/trade.md, "Output interval on the 14 d_s chute").
+    # P_max 7.61, k 4.42. Outputs every 5 instead of quick's 2.5 (as paper-depth): the output
+    # interval leaves the trajectory as it is, and the same two seeds' profiles taken every 5
+    # give P_s within -1.4% to +0.8% of every 2.5's (rms 0.4%), intervals as wide, at half the
+    # snapshots to write and coarse-grain (docs/trade.md, "Output interval on the 14 d_s
+    # chute"; seed 0 again end to end: 24 min 24 s on a host 1.54x slower step for step).
     p = _resized(_quick(), "depth14-box20", n_small=800, length=20.0, summary=(
         "depth14-box20 (docs/trade.md, 'P_s against the depth'): quick's chute (caption law at t_c "
         "0.02, dt = t_c/10, mixed start) 14 d_s deep in a 20 x 5 d_s box, 800 small particles, quick's "
         "run lengths t = 1000 (ratios 1.7-2.0) to 4000 (1.1) and its one extension, outputs every 5; "
-        "~15 min on 2 cores, P_s within 0.99-1.13 of paper-depth-box20 (two seeds)"))
+        "15.5 min on 2 cores (24 min on a host 1.5x slower), P_s within 0.99-1.13 of paper-depth-box20 "
+        "(two seeds)"))
     return p.replace(base={"time": {"output_interval": 5.0}})
 
 
