@@ -232,9 +232,11 @@ def _start_local_cluster(workers, threads):
     from distributed import Client, LocalCluster
 
     env = {"NUMBA_NUM_THREADS": str(threads), "OMP_NUM_THREADS": str(threads)}
+    # dashboard_address ":0": the scheduler's HTTP server on a free port (None still takes
+    # 8787, and a second sweep on the machine warned that the port was in use)
     with dask.config.set(QUIET_DASK):   # the nannies hand it to their workers
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, env=env,
-                               dashboard_address=None, silence_logs=logging.ERROR)
+                               dashboard_address=":0", silence_logs=logging.ERROR)
         client = Client(cluster)
     return client, cluster
 

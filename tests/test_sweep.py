@@ -117,28 +117,6 @@ def test_a_run_of_an_older_engine_is_not_reused(tmp_path, scenes, monkeypatch):
     assert submitted[0][1] == str(tmp_path / f"a-{scene_key(scene)}")
 
 
-_started = []
-
-
-def _recording_task(scene, run_dir, threads):
-    _started.append(scene.time.t_end)
-    return scene.time.t_end
-
-
-def test_the_dearest_run_starts_first(tmp_path):
-    from distributed import LocalCluster
-
-    t_ends = (0.01, 0.04, 0.02, 0.03)
-    scenes = {f"r{k}": dem.Scene.tiny(1.5, n_small=40, t_end=t) for k, t in enumerate(t_ends)}
-    _started.clear()
-    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
-                      dashboard_address=None) as cluster:
-        results = run_sweep(scenes, tmp_path, task=_recording_task, scheduler=cluster.scheduler_address,
-                            progress=False)
-    assert [r.value for r in results] == list(t_ends)      # results in input order
-    assert _started == sorted(t_ends, reverse=True)         # run longest first
-
-
 _spans = []
 
 
@@ -151,29 +129,30 @@ def _sleeping_task(scene, run_dir, threads):
     return scene.time.t_end
 
 
-def test_each_run_starts_dearest_first_on_the_first_free_worker(tmp_path):
-    # Two workers, five runs: Dask alone would hand each worker its share at once (ten runs
-    # are no queue for its scheduler), and a worker would start its cheaper run while the
-    # other still held a dearer one waiting.
+@pytest.mark.parametrize("n_workers", [1, 2])
+def test_each_run_starts_dearest_first_on_the_first_free_worker(tmp_path, n_workers):
+    # Five runs: on two workers Dask alone would hand each worker its share at once (a few runs
+    # are no queue for its scheduler), and a worker would start its cheaper run while the other
+    # still held a dearer one waiting.
     from distributed import LocalCluster
 
     t_ends = (0.01, 0.04, 0.02, 0.03, 0.015)
     scenes = {f"r{k}": dem.Scene.tiny(1.5, n_small=40, t_end=t) for k, t in enumerate(t_ends)}
     _spans.clear()
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
+    with LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=False,
                       dashboard_address=None) as cluster:
         results = run_sweep(scenes, tmp_path, task=_sleeping_task, scheduler=cluster.scheduler_address,
                             progress=False)
-    assert [r.value for r in results] == list(t_ends)
+    assert [r.value for r in results] == list(t_ends)      # results in input order
     spans = sorted(_spans, key=lambda s: s[1])
     order = [t for t, _, _ in spans]
     dearest = sorted(t_ends, reverse=True)
-    assert set(order[:2]) == set(dearest[:2]) and order[2:] == dearest[2:]
-    for t, start, _ in spans:   # never more than the two workers' runs out at once
-        assert sum(s <= start + 1e-3 and e > start + 1e-3 for _, s, e in spans) <= 2, t
-    # each later run started as one of the earlier ones ended, not behind it on a busy worker
+    assert set(order[:n_workers]) == set(dearest[:n_workers]) and order[n_workers:] == dearest[n_workers:]
+    for t, start, _ in spans:   # never more runs out at once than workers
+        assert sum(s <= start + 1e-3 and e > start + 1e-3 for _, s, e in spans) <= n_workers, t
+    # each later run started as an earlier one ended, not behind it on a busy worker
     ends = sorted(e for _, _, e in spans)
-    for k, (_, start, _) in enumerate(spans[2:]):
+    for k, (_, start, _) in enumerate(spans[n_workers:]):
         assert start >= ends[k] - 1e-3
 
 
@@ -301,3 +280,23 @@ def test_the_local_cluster_runs_without_dask_s_profiler_and_fast_ticks(tmp_path,
 
     (result,) = run_sweep({"a": scenes["a"]}, tmp_path, task=_worker_config, workers=1, progress=False)
     assert result.ok and result.value == QUIET_DASK   # set on the worker processes too
+
+
+def test_a_second_cluster_on_the_machine_takes_a_free_port_quietly(tmp_path, scenes):
+    import socket
+    import warnings
+
+    held = socket.socket()
+    try:
+        held.bind(("", 8787))   # Dask's default port taken, as by another sweep
+        held.listen()
+    except OSError:
+        pass                    # taken already
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            (result,) = run_sweep({"a": scenes["a"]}, tmp_path, task=_light_task, workers=1, progress=False)
+    finally:
+        held.close()
+    assert result.ok
+    assert not [w for w in caught if "already in use" in str(w.message)]
