@@ -319,14 +319,6 @@ def run_sweep(scenes, out_dir, *, task=simulate_task, scheduler=None, workers=No
     return [results[name] for name, _, _ in named]
 
 
-def _slots(client, n_workers=None):
-    """How many runs to have out at once: ``n_workers`` on our own LocalCluster (one run per
-    worker), else the cluster's threads now (workers may come and go), at least 1."""
-    if n_workers is not None:
-        return n_workers
-    return max(1, sum(client.nthreads().values()))
-
-
 def _submit_all(todo, task, scheduler, n_workers, threads, progress, total, on_result=None, reused=()):
     from distributed import Client, as_completed
 
@@ -342,28 +334,32 @@ def _submit_all(todo, task, scheduler, n_workers, threads, progress, total, on_r
     results, futures, waiting = {}, {}, list(reversed(todo))
     finished = as_completed()
 
-    def submit_up_to(slots):
-        # No more runs out than workers can take: the scheduler hands out what it is given at
-        # once, a few runs each (ten runs have no queue there), and a worker then works through
-        # its own share while another idles, or starts a cheaper run before a dearer one.
-        # Held back here, each run starts in ``todo``'s order, dearest first, on the first free
-        # worker.
+    # On our LocalCluster no more runs out than it has workers, the next as one ends: handed
+    # all at once, Dask's scheduler gives each worker its share at once (a few runs are no
+    # queue for it), and a worker then works through its own share while another idles, or
+    # starts a cheaper run before a dearer one. Held back here, each run starts in ``todo``'s
+    # order, dearest first, on the first free worker. An existing cluster gets them all at
+    # once, by priority (it may be shared, or scale with the work it is given).
+    slots = n_workers if cluster is not None else len(todo)
+
+    def submit_more():
         while waiting and len(futures) < slots:
+            rank = len(todo) - len(waiting)
             name, run_dir, scene = waiting.pop()
-            future = client.submit(_execute, task, name, scene, run_dir, threads, pure=False,
+            future = client.submit(_execute, task, name, scene, run_dir, threads, pure=False, priority=-rank,
                                    key=f"segcal-run-{name}-{time.time_ns()}")
             futures[future] = (name, run_dir)
             finished.add(future)
 
     try:
-        submit_up_to(_slots(client, n_workers if cluster is not None else None))
+        submit_more()
         if on_result is not None:   # the reused runs once the others are on their way
             for result in reused:
                 on_result(result)
         for future in finished:
             name, run_dir = futures.pop(future)
             # the next run out before this one's result is looked at: no worker waits for it
-            submit_up_to(_slots(client, n_workers if cluster is not None else None))
+            submit_more()
             try:
                 result = future.result()
             except Exception as err:  # noqa: BLE001 - the worker died, or the task could not be sent

@@ -117,16 +117,12 @@ def test_a_run_of_an_older_engine_is_not_reused(tmp_path, scenes, monkeypatch):
     assert submitted[0][1] == str(tmp_path / f"a-{scene_key(scene)}")
 
 
-_spans = []
-
-
 def _sleeping_task(scene, run_dir, threads):
     import time
 
-    start = time.perf_counter()
+    start = time.time()   # (the workers are processes: wall-clock times compare across them)
     time.sleep(scene.time.t_end * 10)
-    _spans.append((scene.time.t_end, start, time.perf_counter()))
-    return scene.time.t_end
+    return scene.time.t_end, start, time.time()
 
 
 @pytest.mark.parametrize("n_workers", [1, 2])
@@ -134,17 +130,11 @@ def test_each_run_starts_dearest_first_on_the_first_free_worker(tmp_path, n_work
     # Five runs: on two workers Dask alone would hand each worker its share at once (a few runs
     # are no queue for its scheduler), and a worker would start its cheaper run while the other
     # still held a dearer one waiting.
-    from distributed import LocalCluster
-
     t_ends = (0.01, 0.04, 0.02, 0.03, 0.015)
     scenes = {f"r{k}": dem.Scene.tiny(1.5, n_small=40, t_end=t) for k, t in enumerate(t_ends)}
-    _spans.clear()
-    with LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=False,
-                      dashboard_address=None) as cluster:
-        results = run_sweep(scenes, tmp_path, task=_sleeping_task, scheduler=cluster.scheduler_address,
-                            progress=False)
-    assert [r.value for r in results] == list(t_ends)      # results in input order
-    spans = sorted(_spans, key=lambda s: s[1])
+    results = run_sweep(scenes, tmp_path, task=_sleeping_task, workers=n_workers, progress=False)
+    assert [r.value[0] for r in results] == list(t_ends)      # results in input order
+    spans = sorted((r.value for r in results), key=lambda s: s[1])
     order = [t for t, _, _ in spans]
     dearest = sorted(t_ends, reverse=True)
     assert set(order[:n_workers]) == set(dearest[:n_workers]) and order[n_workers:] == dearest[n_workers:]
