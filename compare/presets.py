@@ -302,8 +302,9 @@ def _depth14_box20():
     # 10 s on 2 cores for one set (15 min 33 s end to end since the faster coarse-graining);
     # the means 0.99-1.13 of paper-depth-box20, 0.90-1.05 of the paper's eq. (13); eq. (13)
     # P_max 7.61, k 4.42. Against two seeds of paper-depth-box20: 0.98-1.09 at 1.1-1.9, 1.14 at
-    # 2.0 (docs/trade.md: 14 d_s reads ~10% high towards 2.0). Outputs every 5 instead of quick's 2.5 (as paper-depth): the output
-    # interval leaves the trajectory as it is, and the same two seeds' profiles taken every 5
+    # 2.0 (docs/trade.md: 14 d_s reads ~10% high towards 2.0). Outputs every 5 instead of
+    # quick's 2.5 (as paper-depth): the output interval leaves the trajectory as it is, and
+    # the same two seeds' profiles taken every 5
     # give P_s within -1.4% to +0.8% of every 2.5's (rms 0.4%), intervals as wide, at half the
     # snapshots to write and coarse-grain (docs/trade.md, "Output interval on the 14 d_s
     # chute"; seed 0 again end to end: 24 min 24 s on a host 1.54x slower step for step).
