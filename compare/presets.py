@@ -317,6 +317,20 @@ def _depth14_box20():
     return p.replace(base={"time": {"output_interval": 5.0}})
 
 
+def _depth18_box20():
+    # depth14-box20's chute ~17.5 d_s deep (1000 small particles): 14 d_s reads 8-14% above
+    # paper-depth-box20 towards ratio 2.0 (a bias of the depth: every 14 d_s run at 2.0 lies
+    # above every 22 d_s run), and 1000 small read 0.95, 0.97, 1.08 of it at 1.8, 1.9, 2.0
+    # (one seed, docs/trade.md "P_s against the depth"). quick's run lengths and extension,
+    # outputs every 5; ~1.25x depth14-box20's DEM.
+    p = _resized(_depth14_box20(), "depth18-box20", n_small=1000, length=20.0, summary=(
+        "depth18-box20 (docs/trade.md, 'P_s against the depth'): depth14-box20's chute (caption law "
+        "at t_c 0.02, dt = t_c/10, mixed start, 20 x 5 d_s box) ~17.5 d_s deep, 1000 small particles, "
+        "quick's run lengths t = 1000 (ratios 1.7-2.0) to 4000 (1.1) and its one extension, outputs "
+        "every 5"))
+    return p
+
+
 def _paper():
     import dem
 
@@ -340,7 +354,8 @@ def _paper_as_run():
         snapshot_times=(1.0, 5.0, 60.0), t_end_by_ratio=PAPER_DEPTH_T_END)
 
 
-_FACTORIES = {"quick": _quick, "depth14-box20": _depth14_box20, "paper-depth": _paper_depth,
+_FACTORIES = {"quick": _quick, "depth14-box20": _depth14_box20, "depth18-box20": _depth18_box20,
+              "paper-depth": _paper_depth,
               "paper-depth-box20": _paper_depth_box20, "paper": _paper, "paper-as-run": _paper_as_run}
 PRESETS = tuple(_FACTORIES)
 

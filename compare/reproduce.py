@@ -629,7 +629,7 @@ def _run_and_analyse(scenes, preset, out_dir, *, task, scheduler, workers, threa
     its scene, or of ``carried(name, result)``'s (a run its task carried further), as soon as
     it ends, while the workers go on with the others (the runs of a set end one by one, the
     last alone on its worker, with a core to spare)."""
-    from compare.sweep import run_sweep, scene_key
+    from compare.sweep import dem_rate, run_sweep, scene_key
 
     runs_dir = Path(out_dir) / RUNS_DIR
     todo = [(str(runs_dir / f"{name}-{scene_key(s)}"), s) for name, s in scenes.items()]
@@ -653,6 +653,10 @@ def _run_and_analyse(scenes, preset, out_dir, *, task, scheduler, workers, threa
     reused = sum(r.reused for r in results)
     echo(f"reproduce: {len(results)} runs ({reused} reused, {sum(not r.ok for r in results)} failed) "
          f"in {t_sim:.0f} s")
+    rate = dem_rate(results)
+    if rate is not None:
+        echo(f"reproduce: DEM {rate[0]:.3g} flowing particle-steps/s a run (median; {rate[1]:.3g} "
+             f"particle-steps in {rate[2]:.0f} s of the workers' time): compare minutes on hosts of like rate")
     for r in results:
         if not r.ok:
             echo(f"reproduce: run {r.name} FAILED: {r.error}")
@@ -713,6 +717,7 @@ def _extending_task(scene, run_dir, threads, *, task, preset, extend, fit_unstea
 
     t_ends = [scene.time.t_end]
     value = task(scene, run_dir, threads)
+    costs = [value]
     for _ in range(extend):
         result = RunResult(os.path.basename(run_dir), run_dir, True)
         row = _safe_analyse(result, preset, scene.particles.size_ratio, fit_unsteady, until=run_end(scene)).row
@@ -720,9 +725,13 @@ def _extending_task(scene, run_dir, threads, *, task, preset, extend, fit_unstea
             break
         scene = _longer(scene)
         value = task(scene, run_dir, threads)
+        costs.append(value)
         t_ends.append(scene.time.t_end)
     value = dict(value) if isinstance(value, dict) else {"value": value}
     value["t_ends"] = t_ends
+    for key in ("particle_steps", "dem_seconds"):   # the run's whole cost, its extensions too
+        if all(isinstance(c, dict) and key in c for c in costs):
+            value[key] = sum(c[key] for c in costs)
     return value
 
 

@@ -28,6 +28,7 @@ import hashlib
 import json
 import os
 import re
+import statistics
 import sys
 import time
 import traceback
@@ -110,14 +111,38 @@ def simulate_task(scene, run_dir, threads, *, on_snapshot=None):
     Returns
     -------
     dict
-        ``t`` (time reached), ``steps`` (step count) and ``threads`` (Numba threads used).
+        ``t`` (time reached), ``steps`` (step count), ``threads`` (Numba threads used), and
+        what this call ran: ``particle_steps`` (flowing particles x steps) in ``dem_seconds``
+        (wall time of the stepping, the snapshots included; :func:`dem_rate`).
     """
     import numba
 
     import dem
 
     sim = dem.simulate(scene, run_dir, progress=False, threads=threads, on_snapshot=on_snapshot)
-    return {"t": float(sim.time), "steps": int(sim.step_count), "threads": int(numba.get_num_threads())}
+    return {"t": float(sim.time), "steps": int(sim.step_count), "threads": int(numba.get_num_threads()),
+            "particle_steps": int(sim.last_call["steps"]) * int(sim.n_flow),
+            "dem_seconds": float(sim.last_call["seconds"])}
+
+
+def dem_rate(results):
+    """How fast the DEM ran on these workers: ``(median particle-steps/s a run, particle-steps,
+    seconds)`` over the runs of ``results`` (RunResult) that stepped in this call (not reused;
+    :func:`simulate_task`'s ``particle_steps`` and ``dem_seconds``, summed over a run's
+    extensions); None when none did. One absolute time says little on shared machines whose
+    speed varies 1.5x from one to the next of the same kind (docs/reproduce.md): this rate says
+    which host a set's minutes were measured on."""
+    rates, steps, seconds = [], 0, 0.0
+    for r in results:
+        v = r.value if isinstance(r.value, dict) else {}
+        n, el = v.get("particle_steps", 0), v.get("dem_seconds", 0.0)
+        if r.ok and not r.reused and n > 0 and el > 0:
+            rates.append(n / el)
+            steps += n
+            seconds += el
+    if not rates:
+        return None
+    return float(statistics.median(rates)), steps, seconds
 
 
 def _execute(task, name, scene, run_dir, threads):

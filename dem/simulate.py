@@ -291,7 +291,8 @@ def simulate(scene: Scene, run_dir, *, t_end: float | None = None, progress: boo
 
     Returns
     -------
-    Simulation at the end time (or later, see ``t_end``).
+    Simulation at the end time (or later, see ``t_end``); its ``last_call`` is a dict with the
+    ``steps`` this call ran and their wall ``seconds`` (the log's last line).
     """
     if not isinstance(scene, Scene):
         raise ValueError(f"scene: must be a dem.Scene, got {type(scene).__name__}")
@@ -359,6 +360,7 @@ def simulate(scene: Scene, run_dir, *, t_end: float | None = None, progress: boo
         _checkpoint(sim, ckpt, unsynced)
     el = _time.perf_counter() - t0
     log.write(f"end at step {sim.step_count} (t = {sim.time:.6g}); {sim.step_count - s0} steps in {el:.3g} s")
+    sim.last_call = {"steps": sim.step_count - s0, "seconds": el}
     return sim
 
 

@@ -53,8 +53,11 @@ def test_resume_gives_the_same_bytes_as_an_uninterrupted_run(tmp_path, threads):
     scene = _tiny()
     a, b = tmp_path / "a", tmp_path / "b"
     dem.simulate(scene, a, progress=False, threads=threads)
-    dem.simulate(scene, b, t_end=0.2, progress=False, threads=threads)   # interrupted ...
-    dem.simulate(scene, b, progress=False, threads=threads)              # ... and resumed
+    first = dem.simulate(scene, b, t_end=0.2, progress=False, threads=threads)   # interrupted ...
+    done = first.step_count
+    resumed = dem.simulate(scene, b, progress=False, threads=threads)              # ... and resumed
+    # each call reports the steps it ran itself (compare.sweep.dem_rate's rate of a resumed run)
+    assert first.last_call["steps"] == done and resumed.last_call["steps"] == resumed.step_count - done > 0
     snaps_a = sorted(os.listdir(a / "snapshots"))
     assert snaps_a == sorted(os.listdir(b / "snapshots")) and len(snaps_a) == 5
     for name in snaps_a:

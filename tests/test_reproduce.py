@@ -226,6 +226,10 @@ def test_presets():
     assert d14.base.replace(box={"length": 10.0}, particles={"n_small": 270}, time={"output_interval": 2.5}) == q.base
     assert d14.base.time.output_interval == 5.0   # half quick's snapshots (docs/trade.md)
     assert d14.t_end_by_ratio == q.t_end_by_ratio and d14.extend == 1 and not d14.provisional
+    # the same chute ~17.5 d_s deep (1000 small), where 14 d_s reads high towards 2.0 (docs/trade.md)
+    d18 = get_preset("depth18-box20")
+    assert d18.base.replace(particles={"n_small": 800}) == d14.base and d18.base.particles.n_small == 1000
+    assert d18.t_end_by_ratio == q.t_end_by_ratio and d18.extend == 1 and not d18.provisional
     from compare.cli import PRESETS as CLI_PRESETS
     assert CLI_PRESETS == preset_names()   # the command's choices are the presets
     with pytest.raises(ValueError, match="preset = 'fast'"):

@@ -230,17 +230,24 @@ def test_a_run_is_extended_on_its_worker_at_once(tmp_path, tiny_preset, schedule
     preset = tiny_preset.replace(t_end_by_ratio={1.5: 0.04, 2.0: 0.04})   # too short to judge: not steady
     log = tmp_path / "calls.txt"
     task = functools.partial(_logged_task, log=str(log))
-    rep = R.reproduce(preset, tmp_path / "out", extend=1, task=task, **kw)
+    lines = []
+    rep = R.reproduce(preset, tmp_path / "out", extend=1, task=task, **{**kw, "echo": lines.append})
     calls = log.read_text().split("\n")[:4]
     assert sorted(calls) == ["1.5 0.04", "1.5 0.06", "2 0.04", "2 0.06"]
     assert calls[0].split()[0] == calls[1].split()[0] and calls[2].split()[0] == calls[3].split()[0]
     run = rep.analyses["ratio1.5"].run
     assert run["value"]["t_ends"] == pytest.approx([0.04, 0.06])
+    # the DEM's cost, both calls of the run summed, and the host's rate in the report
+    value = run["value"]
+    assert value["particle_steps"] == value["steps"] * preset.scene(1.5).n_flowing and value["dem_seconds"] > 0
+    assert sum("flowing particle-steps/s a run" in s for s in lines) == 1
     with open(os.path.join(run["run_dir"], "sweep.json")) as f:
         assert json.load(f)["t_end"] == pytest.approx(0.06)
     assert rep.rows[0]["t_end"] == pytest.approx(0.06, abs=preset.base.dt)
     again = R.reproduce(preset, tmp_path / "out", extend=1, task=task, **kw)
     assert all(r.reused for r in again.runs) and len(log.read_text().split()) == 8   # no new call
+    from compare.sweep import dem_rate
+    assert dem_rate(again.runs) is None   # nothing stepped in this call
     assert again.rows == rep.rows
     # made without extensions, then asked for one: reused, and the unsteady run carried in a round
     R.reproduce(preset, tmp_path / "plain", task=task, **kw)

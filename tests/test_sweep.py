@@ -5,7 +5,7 @@ import os
 import pytest
 
 import dem
-from compare.sweep import MARKER, RunResult, run_sweep, scene_key
+from compare.sweep import MARKER, RunResult, dem_rate, run_sweep, scene_key
 
 
 @pytest.fixture(scope="module")
@@ -36,6 +36,11 @@ def test_failed_run_is_reported_while_the_other_finishes(tmp_path, scenes, capsy
     again = run_sweep(scenes, tmp_path, workers=1, progress=False)
     assert again[0].reused and again[0].ok and again[0].value == a.value
     assert again[1].ok and not again[1].reused
+    # what this call stepped: b alone (a reused), all its steps of all its flowing particles
+    n = scenes["b"].n_flowing
+    assert again[1].value["particle_steps"] == again[1].value["steps"] * n
+    rate, steps, seconds = dem_rate(again)
+    assert steps == again[1].value["particle_steps"] and rate == pytest.approx(steps / seconds)
 
 
 def test_all_reused_starts_no_cluster(tmp_path, scenes, monkeypatch):
