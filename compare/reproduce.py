@@ -653,17 +653,20 @@ def _run_and_analyse(scenes, preset, out_dir, *, task, scheduler, workers, threa
     reused = sum(r.reused for r in results)
     echo(f"reproduce: {len(results)} runs ({reused} reused, {sum(not r.ok for r in results)} failed) "
          f"in {t_sim:.0f} s")
+    timings = {"simulate": t_sim}
     rate = dem_rate(results)
     if rate is not None:
         echo(f"reproduce: DEM {rate[0]:.3g} flowing particle-steps/s a run (median; {rate[1]:.3g} "
              f"particle-steps in {rate[2]:.0f} s of the workers' time): compare minutes on hosts of like rate")
+        timings.update(dem_particle_steps=rate[1], dem_seconds=rate[2])   # results.json: the host's speed
     for r in results:
         if not r.ok:
             echo(f"reproduce: run {r.name} FAILED: {r.error}")
     for r in results:   # the lines in the scenes' order, whatever order the runs ended in
         echo("reproduce: " + _row_text(analyses[r.name].row))
     # "analyse": the analyses' own time, most of it while later runs were still on the workers
-    return results, {r.name: analyses[r.name] for r in results}, {"simulate": t_sim, "analyse": spent[0]}
+    timings["analyse"] = spent[0]
+    return results, {r.name: analyses[r.name] for r in results}, timings
 
 
 def _row_text(row):

@@ -241,6 +241,9 @@ def test_a_run_is_extended_on_its_worker_at_once(tmp_path, tiny_preset, schedule
     value = run["value"]
     assert value["particle_steps"] == value["steps"] * preset.scene(1.5).n_flowing and value["dem_seconds"] > 0
     assert sum("flowing particle-steps/s a run" in s for s in lines) == 1
+    timings = json.loads((tmp_path / "out" / "results.json").read_text())["timings"]
+    assert timings["dem_particle_steps"] == sum(a.run["value"]["particle_steps"] for a in rep.analyses.values())
+    assert timings["dem_seconds"] > 0
     with open(os.path.join(run["run_dir"], "sweep.json")) as f:
         assert json.load(f)["t_end"] == pytest.approx(0.06)
     assert rep.rows[0]["t_end"] == pytest.approx(0.06, abs=preset.base.dt)
