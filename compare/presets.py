@@ -23,7 +23,7 @@ ratios each figure shows).
   (docs/reproduce.md).
 - ``depth14-box20``, ``depth18-box20``: quick's chute 14 and ~17.5 d_s deep in a 20 x 5 d_s
   box with quick's run lengths: 15.5 min on 2 cores and P_s 0.98-1.14 of ``paper-depth-box20``
-  (two seeds' means), and 1.3-1.7x that time with 0.91-1.08 (docs/trade.md).
+  (two seeds' means), and 1.3-1.7x that time with 0.92-1.07 (three seeds; docs/trade.md).
 - ``paper``: the paper's chute with the contact law of its Table 1 caption (r_c 0.6,
   t_c 0.005, mu 0.5), see DESIGN.md.
 - ``paper-as-run``: the paper's chute with the contact law its authors' driver ran
@@ -323,18 +323,18 @@ def _depth14_box20():
 def _depth18_box20():
     # depth14-box20's chute ~17.5 d_s deep (1000 small particles): 14 d_s reads 8-14% above
     # paper-depth-box20 towards ratio 2.0 (a bias of the depth: every 14 d_s run at 2.0 lies
-    # above every 22 d_s run). Measured with two seeds (docs/trade.md, "P_s against the
-    # depth"): the means 0.91-1.08 of paper-depth-box20's two seeds at every ratio, eq. (13)
-    # P_max 6.89 and 6.82 against its 6.99; single sets scatter +-10% about that (seed 0
-    # 0.91-1.08, seed 1 0.88-1.11). The deeper flow segregates more slowly: at quick's run
-    # lengths 4 and 6 of the ten runs were carried once 1.5x further (1.2 and 1.3 in both),
-    # 1.5-1.7x depth14-box20's particle-steps: 32 min 40 s end to end on a host where
+    # above every 22 d_s run). Measured with three seeds (docs/trade.md, "P_s against the
+    # depth"): the means 0.92-1.07 of paper-depth-box20's two seeds at every ratio, eq. (13)
+    # P_max 6.89, 6.82, 7.08 against its 6.99; one set scatters ~5% about that (seed 0
+    # 0.91-1.08, seed 1 0.88-1.11, seed 2 0.90-1.04). The deeper flow segregates more slowly:
+    # at quick's run lengths 4, 6 and 0 of the ten runs were carried once 1.5x further, up to
+    # 1.7x depth14-box20's particle-steps: 32 min 40 s end to end on a host where
     # depth14-box20 took 24 min 24 s. Lengths left at quick's so the extension decides.
     return _resized(_depth14_box20(), "depth18-box20", n_small=1000, length=20.0, summary=(
         "depth18-box20 (docs/trade.md, 'P_s against the depth'): depth14-box20's chute (caption law "
         "at t_c 0.02, dt = t_c/10, mixed start, 20 x 5 d_s box) ~17.5 d_s deep, 1000 small particles, "
         "quick's run lengths t = 1000 (ratios 1.7-2.0) to 4000 (1.1) and its one extension, outputs "
-        "every 5; two seeds' mean within 0.91-1.08 of paper-depth-box20 at every ratio, ~1.3-1.7x "
+        "every 5; three seeds' mean within 0.92-1.07 of paper-depth-box20 at every ratio, ~1.3-1.7x "
         "depth14-box20's time"))
 
 
