@@ -87,6 +87,8 @@ class Simulation:
     ids : ndarray (N,)
         The particle number (index in :func:`dem.build`'s order) of every row. Snapshots and
         checkpoints are written in particle order, so a particle keeps its index in them.
+    last_call : dict or None
+        Set by :func:`simulate`: the ``steps`` its last call ran and their wall ``seconds``.
     """
 
     def __init__(self, scene: Scene, *, threads=None, _parts=None, _prime=True):
@@ -106,6 +108,7 @@ class Simulation:
         self.scene = scene
         self.parts = build(scene) if _parts is None else _parts   # in particle order
         self.engine = _engine_for_scene(scene, self.parts, prime=_prime, threads=threads)
+        self.last_call = None
 
     # state views
     @property
@@ -291,8 +294,8 @@ def simulate(scene: Scene, run_dir, *, t_end: float | None = None, progress: boo
 
     Returns
     -------
-    Simulation at the end time (or later, see ``t_end``); its ``last_call`` is a dict with the
-    ``steps`` this call ran and their wall ``seconds`` (the log's last line).
+    Simulation at the end time (or later, see ``t_end``), its ``last_call`` the ``steps`` this
+    call ran and their wall ``seconds`` (the log's last line).
     """
     if not isinstance(scene, Scene):
         raise ValueError(f"scene: must be a dem.Scene, got {type(scene).__name__}")
