@@ -38,7 +38,7 @@ from compare.fit import HALVES_Z_NOTE
 
 __all__ = ["reproduce", "sweep", "run_task", "analyse_profiles", "analyse_run", "run_end", "needs_longer",
            "saturation_by", "write_figures", "write_table", "Reproduction", "RunAnalysis", "RESULT_COLUMNS",
-           "EXTRA_COLUMNS", "HALVES_Z_NOTE"]
+           "EXTRA_COLUMNS", "HALVES_Z_NOTE", "MIN_INTERVAL_BLOCKS"]
 
 #: The columns of results.csv the issue fixes, in order.
 RESULT_COLUMNS = ("size_ratio", "peclet", "peclet_ci_low", "peclet_ci_high", "peclet_dense",
@@ -46,7 +46,7 @@ RESULT_COLUMNS = ("size_ratio", "peclet", "peclet_ci_low", "peclet_ci_high", "pe
 #: Further columns, after those: the dense-layer interval and phi0, the flags, the run's facts.
 EXTRA_COLUMNS = ("peclet_dense_ci_low", "peclet_dense_ci_high", "phi0_dense", "peclet_stderr",
                  "peclet_dense_stderr", "window_start", "window_end", "t_end", "velocity", "steady",
-                 "fitted", "status", "note", "run", "peclet_halves_z")
+                 "fitted", "status", "note", "run", "peclet_halves_z", "peclet_blocks")
 #: Below this mean down-slope speed over the window [sqrt(g d_s)] a run counts as arrested:
 #: a pile at rest has still centres of mass, which is not the steady flow eq. (7) describes.
 ARRESTED_SPEED = 0.05
@@ -209,12 +209,17 @@ def analyse_profiles(profiles, preset, *, size_ratio=None, name="", fit_unsteady
             if fit is not None:
                 row.update(zip(cols, (fit.peclet, fit.ci95[0], fit.ci95[1], fit.phi0, fit.stderr)))
         row["fitted"] = res["f"] is not None
+        if res["n_blocks_used"] is not None:
+            row["peclet_blocks"] = res["n_blocks_used"]
         row["status"] = "ok" if steady else ("arrested, fitted" if arrested else "not steady, fitted")
         z = row["peclet_halves_z"] = halves_z(profiles, window, n_blocks=preset.n_blocks, kappa=preset.kappa,
                                               bounds=res["bounds"])
         if abs(z) > HALVES_Z_NOTE:
             row["note"] += (f"; P_s of the window's two halves differ by z = {z:.2g} (first - second): "
                             "the profile may still be creeping")
+        if _few_blocks(row):
+            row["note"] += (f"; its interval rests on {row['peclet_blocks']} blocks of two correlation times "
+                            "(the window is short for the flow's memory)")
     else:
         out.average = time_average(profiles, *window)
         out.bounds = flow_bounds(out.average, kappa=preset.kappa)
@@ -680,6 +685,8 @@ def _row_text(row):
     z = row.get("peclet_halves_z", math.nan)
     if abs(z) > HALVES_Z_NOTE:
         txt += f" (its window's halves differ by z = {z:.2g}: P_s may still be creeping)"
+    if _few_blocks(row):
+        txt += f" (its interval rests on {row['peclet_blocks']} independent blocks: a short window)"
     if row["steady"]:
         return head + txt + f"; steady from t = {row['steady_time']:.4g}"
     return head + txt + f"; NOT STEADY (fitted anyway over the last quarter): {row['note']}"
@@ -689,14 +696,26 @@ def _row_text(row):
 EXTEND_FACTOR = 1.5
 
 
+#: Fewer independent blocks than this under a P_s interval (``fit_profiles``' ``n_blocks_used``:
+#: blocks of at least two correlation times) ask for a longer run: with two, the interval has
+#: one degree of freedom (t quantile 12.7) and says next to nothing (docs/reproduce.md).
+MIN_INTERVAL_BLOCKS = 3
+
+
+def _few_blocks(row) -> bool:
+    blocks = row.get("peclet_blocks", math.nan)
+    return math.isfinite(float(blocks)) and blocks < MIN_INTERVAL_BLOCKS
+
+
 def needs_longer(row) -> bool:
-    """Whether a run's row asks for a longer run: not steady, or steady but the P_s of its
+    """Whether a run's row asks for a longer run: not steady; or steady but the P_s of its
     window's two halves differ by more than :data:`HALVES_Z_NOTE` standard errors (a creep
-    the centre-of-mass test did not see). Failed and arrested runs do not: more time would not
-    help them."""
+    the centre-of-mass test did not see), or its interval rests on fewer than
+    :data:`MIN_INTERVAL_BLOCKS` independent blocks (a window short against the correlation
+    time). Failed and arrested runs do not: more time would not help them."""
     if row["status"] in ("not steady", "not steady, fitted"):
         return True
-    return row["status"] == "ok" and abs(row.get("peclet_halves_z", math.nan)) > HALVES_Z_NOTE
+    return row["status"] == "ok" and (abs(row.get("peclet_halves_z", math.nan)) > HALVES_Z_NOTE or _few_blocks(row))
 
 
 def _longer(scene, factor=EXTEND_FACTOR):
@@ -791,7 +810,7 @@ def _run_extending(scenes, preset, out_dir, *, extend, echo, task=None, **kw):
             ran_on = [n for n in analysed if len(lengths[n]) > 1]
             if ran_on:
                 echo(f"reproduce: carried {', '.join(f'{n} to t = {lengths[n][-1]:g}' for n in ran_on)} "
-                     f"(not steady, or the window's halves differed)")
+                     f"(not steady, the window's halves differed, or too few independent blocks)")
         more = [n for n, a in analysed.items() if needs_longer(a.row) and len(lengths[n]) - 1 < extend]
         todo = {n: _longer(scenes[n]) for n in more}
         scenes.update(todo)
@@ -799,7 +818,8 @@ def _run_extending(scenes, preset, out_dir, *, extend, echo, task=None, **kw):
             lengths[n].append(scenes[n].time.t_end)
         if more:
             echo(f"reproduce: extension {len(lengths[more[0]]) - 1} of {extend}: carrying {', '.join(more)} "
-                 f"{EXTEND_FACTOR:g}x further (reused runs not steady, or their window's halves differ)")
+                 f"{EXTEND_FACTOR:g}x further (reused runs not steady, their window's halves differing, or "
+                 "too few independent blocks)")
     extended = {n: t for n, t in lengths.items() if len(t) > 1} if extend else None
     return (scenes, [results[n] for n in scenes], {n: analyses[n] for n in scenes}, timings, extended)
 

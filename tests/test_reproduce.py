@@ -322,6 +322,25 @@ def test_the_window_halves_flag_a_creeping_profile(preset, analyses):
     assert "creeping" in a.row["note"]
 
 
+def test_a_window_short_for_the_flow_s_memory_asks_for_a_longer_run(preset, analyses):
+    """Centres of mass steady within the tolerance but swinging slowly (period 300 in a run of
+    800): the window holds two blocks of two correlation times, an interval on one degree of
+    freedom, so the run is carried further; the same swing a third smaller keeps five."""
+    assert analyses[2.0].row["peclet_blocks"] == preset.n_blocks and not R.needs_longer(analyses[2.0].row)
+    rows = {}
+    for amp in (0.1, 0.15):
+        ds = synthetic_profiles(2.0, 5.0, nt=160, t_end=800.0)
+        swing = amp * np.sin(2 * np.pi * ds.t.values / 300.0)
+        ds["com_small"] = ds.com_small + swing
+        ds["com_large"] = ds.com_large - swing
+        rows[amp] = R.analyse_profiles(ds, preset).row
+    assert all(r["status"] == "ok" and r["steady"] for r in rows.values())
+    assert rows[0.1]["peclet_blocks"] == 5 and not R.needs_longer(rows[0.1])
+    assert rows[0.15]["peclet_blocks"] == 2 < R.MIN_INTERVAL_BLOCKS and R.needs_longer(rows[0.15])
+    assert "rests on 2 blocks" in rows[0.15]["note"] and "blocks" not in rows[0.1]["note"]
+    assert "2 independent blocks" in R._row_text(rows[0.15])
+
+
 def test_saturation_by_fits_eq13_per_series():
     from compare.figures.fig6_peclet import saturation
 

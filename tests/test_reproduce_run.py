@@ -269,6 +269,8 @@ def test_needs_longer():
     assert R.needs_longer({"status": "not steady"}) and R.needs_longer({"status": "not steady, fitted"})
     assert not R.needs_longer({"status": "run failed"}) and not R.needs_longer({"status": "arrested"})
     assert not R.needs_longer({"status": "ok", "peclet_halves_z": float("nan")})
+    assert R.needs_longer({**row, "peclet_blocks": 2}) and not R.needs_longer({**row, "peclet_blocks": 3})
+    assert not R.needs_longer({**row, "peclet_blocks": float("nan")})   # no blocks (a HAC interval)
 
 
 def test_progress_counts_a_run_carried_past_its_end(tmp_path, tiny_preset):

@@ -3,6 +3,7 @@ sweep end to end (results.csv with the swept columns first)."""
 
 import json
 import os
+import pathlib
 
 import pandas as pd
 import pytest
@@ -178,3 +179,13 @@ def test_tiny_sweep_with_realisations_combines_each_point(tmp_path):
         sweep(parse_spec({"sweep": {"seed": [1, 2]}}, preset=tiny), tmp_path / "x", realisations=2)
     with pytest.raises(ValueError, match="realisations = 0"):
         sweep(spec, tmp_path / "y", realisations=0)
+
+
+@pytest.mark.parametrize("path", sorted((pathlib.Path(__file__).parent.parent / "docs" / "sweeps").glob("*.toml")),
+                         ids=lambda p: p.name)
+def test_the_documented_sweep_files_load(path):
+    """Every sweep file docs/ tells users to run parses against today's presets and scenes."""
+    spec = load_spec(path)
+    scenes = spec.scenes()
+    assert scenes and all(isinstance(s, dem.Scene) for s in scenes.values())
+    assert spec.out.startswith("runs/")   # documented sweeps write under runs/, which git ignores
