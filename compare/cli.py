@@ -298,9 +298,10 @@ def _add_reproduce(sub):
                    help="runs per ratio (the preset's seed + 0 .. N-1; N times the cost): results.csv gives their mean "
                         "with an interval widened by their scatter, runs.csv each run (default 1)")
     p.add_argument("--extend", type=int, default=None, metavar="N",
-                   help="up to N times, carry runs that are not steady, or whose window's halves still "
-                        "differ, 1.5x further from their checkpoints and analyse again (default: the "
-                        "preset's, 1 for quick, 0 for the others)")
+                   help="up to N times, carry runs that are not steady, whose window's halves still "
+                        "differ, or whose P_s interval rests on fewer than 3 independent blocks, 1.5x "
+                        "further from their checkpoints and analyse again (default: the preset's, 1 for "
+                        "quick and the depth*-box20 presets, 0 for the others)")
 
 
 def _exit_status(rep, arrested_ok=False):

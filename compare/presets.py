@@ -94,8 +94,9 @@ class Preset:
         ``{size_ratio: t_end}``: run lengths [sqrt(d_s/g)] that differ from ``base``'s
         ``time.t_end`` (the small ratios segregate slowly and need longer runs).
     extend : int
-        ``segcal reproduce --extend``'s default: how many times a run that is not steady, or
-        whose window's halves differ, is carried 1.5x further (``compare.reproduce.needs_longer``).
+        ``segcal reproduce --extend``'s default: how many times a run that is not steady, whose
+        window's halves differ, or whose interval rests on too few independent blocks, is
+        carried 1.5x further (``compare.reproduce.needs_longer``).
     """
 
     name: str
