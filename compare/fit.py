@@ -699,6 +699,11 @@ def fit_profiles(profiles, *, window=None, n_blocks=5, kappa=0.01, require_stead
 #: |z| of a window's two halves (:func:`halves_z`) above which P_s is reported as maybe still
 #: creeping (two-sided 1%; ``segcal fit``, compare.reproduce's row notes and extensions).
 HALVES_Z_NOTE = 2.58
+#: Fewer independent blocks than this under a P_s interval (:func:`fit_profiles`'
+#: ``n_blocks_used``: blocks of at least two correlation times) ask for a longer run: with two,
+#: the interval has one degree of freedom (t quantile 12.7) and says next to nothing
+#: (``segcal fit`` says so; ``compare.reproduce.needs_longer`` extends such runs).
+MIN_INTERVAL_BLOCKS = 3
 
 
 def halves_z(profiles, window, *, n_blocks=5, kappa=0.01, bounds=None) -> float:
@@ -765,13 +770,16 @@ def fit_command(run_dir, *, window=None, n_blocks=5, kappa=0.01, width=0.5, dz=0
     record = {"run_dir": os.fspath(run_dir), "window": [t0, t1], "kappa": kappa,
               "size_ratio": res["size_ratio"], "steady": bool(st.steady) if st else None,
               "t_steady": (st.t_steady if st and st.steady else None),
-              "b": float(bd.b), "s_f": float(bd.s_f), "s_d": float(bd.s_d)}
+              "b": float(bd.b), "s_f": float(bd.s_f), "s_d": float(bd.s_d), "n_blocks_used": res["n_blocks_used"]}
     for key, name in (("f", "zhat_f (full depth)"), ("d", "zhat_d (dense layer)")):
         fit = res[key]
         if fit is None:
             echo(f"{name}: no fit (s_d undefined)")
             continue
         echo(f"{name}: {_ci_text(fit)}")
+        if fit.method == "blocks" and fit.block_peclets.size < MIN_INTERVAL_BLOCKS:
+            echo(f"    only {fit.block_peclets.size} blocks of two correlation times in the window: the "
+                 "interval has 1 degree of freedom; a longer run would narrow it")
         hac = res.get(key + "_hac")
         if hac is not None and hac is not fit:
             echo(f"    with the misfit as correlated error: 95% [{hac.ci95[0]:.3f}, {hac.ci95[1]:.3f}] "

@@ -34,7 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
-from compare.fit import HALVES_Z_NOTE
+from compare.fit import HALVES_Z_NOTE, MIN_INTERVAL_BLOCKS
 
 __all__ = ["reproduce", "sweep", "run_task", "analyse_profiles", "analyse_run", "run_end", "needs_longer",
            "saturation_by", "write_figures", "write_table", "Reproduction", "RunAnalysis", "RESULT_COLUMNS",
@@ -694,12 +694,6 @@ def _row_text(row):
 
 #: How much further each extension carries a run (``reproduce(extend=...)``).
 EXTEND_FACTOR = 1.5
-
-
-#: Fewer independent blocks than this under a P_s interval (``fit_profiles``' ``n_blocks_used``:
-#: blocks of at least two correlation times) ask for a longer run: with two, the interval has
-#: one degree of freedom (t quantile 12.7) and says next to nothing (docs/reproduce.md).
-MIN_INTERVAL_BLOCKS = 3
 
 
 def _few_blocks(row) -> bool:
