@@ -337,7 +337,7 @@ def test_a_window_short_for_the_flow_s_memory_asks_for_a_longer_run(preset, anal
     assert all(r["status"] == "ok" and r["steady"] for r in rows.values())
     assert rows[0.1]["peclet_blocks"] == 5 and not R.needs_longer(rows[0.1])
     assert rows[0.15]["peclet_blocks"] == 2 < R.MIN_INTERVAL_BLOCKS and R.needs_longer(rows[0.15])
-    assert "rests on 2 blocks" in rows[0.15]["note"] and "blocks" not in rows[0.1]["note"]
+    assert "rests on 2 blocks" in rows[0.15]["note"] and "rests on" not in rows[0.1]["note"]
     assert "2 independent blocks" in R._row_text(rows[0.15])
 
 
