@@ -22,8 +22,8 @@ ratios each figure shows).
   box at 1.1, 1.5 and 2.0 (where that box was run) and ~6% below ``paper-depth``'s
   (docs/reproduce.md).
 - ``depth14-box20``, ``depth18-box20``: quick's chute 14 and ~17.5 d_s deep in a 20 x 5 d_s
-  box with quick's run lengths: 15.5 min on 2 cores and P_s 0.98-1.14 of ``paper-depth-box20``
-  (two seeds' means), and 1.3-1.7x that time with 0.92-1.07 (three seeds; docs/trade.md).
+  box with quick's run lengths: 15.5 min on 2 cores and P_s 0.99-1.15 of ``paper-depth-box20``
+  (three seeds' means), and 1.3-1.7x that time with 0.92-1.07 (three seeds; docs/trade.md).
 - ``paper``: the paper's chute with the contact law of its Table 1 caption (r_c 0.6,
   t_c 0.005, mu 0.5), see DESIGN.md.
 - ``paper-as-run``: the paper's chute with the contact law its authors' driver ran
@@ -311,13 +311,15 @@ def _depth14_box20():
     # the same two seeds' profiles taken every 5
     # give P_s within -1.4% to +0.8% of every 2.5's (rms 0.4%), intervals as wide, at half the
     # snapshots to write and coarse-grain (docs/trade.md, "Output interval on the 14 d_s
-    # chute"; seed 0 again end to end: 24 min 24 s on a host 1.54x slower step for step).
+    # chute"; seed 0 again end to end: 24 min 24 s on a host 1.54x slower step for step). A
+    # third seed (25 min 19 s on that host, 1.9 extended): the three seeds' means 0.99-1.15 of
+    # paper-depth-box20, above 1.10 at 1.4, 1.9, 2.0 (docs/trade.md).
     p = _resized(_quick(), "depth14-box20", n_small=800, length=20.0, summary=(
         "depth14-box20 (docs/trade.md, 'P_s against the depth'): quick's chute (caption law at t_c "
         "0.02, dt = t_c/10, mixed start) 14 d_s deep in a 20 x 5 d_s box, 800 small particles, quick's "
         "run lengths t = 1000 (ratios 1.7-2.0) to 4000 (1.1) and its one extension, outputs every 5; "
-        "15.5 min on 2 cores (24 min on a host 1.5x slower), P_s within 0.99-1.13 of paper-depth-box20 "
-        "(two seeds)"))
+        "15.5 min on 2 cores (24-25 min on a host 1.5x slower), P_s within 0.99-1.15 of paper-depth-box20 "
+        "(three seeds' means)"))
     return p.replace(base={"time": {"output_interval": 5.0}})
 
 
