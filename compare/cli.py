@@ -352,7 +352,7 @@ def _add_sweep(sub):
                    help="as segcal reproduce's (default: the base preset's, 1 for quick)")
     p.add_argument("--realisations", type=int, default=1, metavar="N",
                    help="runs per point (seeds seed .. seed+N-1), combined into its row; runs.csv each run")
-    p.add_argument("--dry-run", action="store_true", help="list the runs and exit")
+    p.add_argument("--dry-run", action="store_true", help="list the runs and their planned cost, and exit")
 
 
 def _run_sweep(args):
@@ -361,11 +361,7 @@ def _run_sweep(args):
 
     spec = load_spec(args.spec, preset=args.preset)
     if args.dry_run:
-        for name, point in zip(spec.names, spec.points):
-            print(name, " ".join(f"{k}={v!r}" for k, v in point.items()))
-        each = f" x {args.realisations} realisations" if args.realisations > 1 else ""
-        print(f"{len(spec.points)} runs{each} ({spec.mode}), base preset {spec.preset.name!r}, "
-              f"out {args.out or spec.out}")
+        _print_plan(spec, args)
         return
     rep = sweep(spec, args.out, scheduler=args.scheduler, workers=args.workers,
                 threads_per_run=args.threads_per_run, fit_unsteady=args.fit_unsteady, extend=args.extend,
@@ -373,6 +369,37 @@ def _run_sweep(args):
     code = _exit_status(rep, arrested_ok=True)
     if code:
         raise SystemExit(code)
+
+
+#: The DEM rate the dry run turns particle-steps into minutes with [flowing particle-steps/s a
+#: run, one thread]: 2-core hosts of this kind ran the presets' chutes at 3.4-6e6 (docs/reproduce.md);
+#: ``segcal reproduce`` and ``segcal sweep`` print the rate of the host they ran on.
+PLAN_RATE = 4.0e6
+
+
+def _print_plan(spec, args):
+    """``segcal sweep --dry-run``: each run's point and planned cost, then the whole sweep's."""
+    import os
+
+    from compare.sweep import _particle_steps
+
+    scenes = spec.scenes()
+    total = 0.0
+    for (name, point), scene in zip(zip(spec.names, spec.points), scenes.values()):
+        cost = _particle_steps(scene)
+        total += cost
+        print(name, " ".join(f"{k}={v!r}" for k, v in point.items()),
+              f"({scene.n_flowing} flowing, t_end {scene.time.t_end:g}: {cost:.3g} particle-steps)")
+    total *= args.realisations
+    each = f" x {args.realisations} realisations" if args.realisations > 1 else ""
+    print(f"{len(spec.points)} runs{each} ({spec.mode}), base preset {spec.preset.name!r}, "
+          f"out {args.out or spec.out}")
+    workers = args.workers or os.cpu_count() or 1
+    core_min = total / PLAN_RATE / 60.0
+    print(f"planned: {total:.3g} flowing particle-steps before any extension; at {PLAN_RATE:.2g} a run "
+          f"(hosts of this kind: 3.4-6e6; the rate a sweep reports is your host's) about {core_min:.0f} "
+          f"core-minutes of DEM, {core_min / min(workers, len(scenes) * args.realisations):.0f} min on "
+          f"{workers} worker{'s' if workers != 1 else ''}")
 
 
 # --------------------------------------------------------------------------- main

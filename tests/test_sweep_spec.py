@@ -9,7 +9,7 @@ import pandas as pd
 import pytest
 
 import dem
-from compare.cli import main
+from compare.cli import PLAN_RATE, main
 from compare.presets import Preset, get_preset
 from compare.sweep_spec import load_spec, parse_spec, resolve_field
 
@@ -114,8 +114,17 @@ def test_file_and_cli_dry_run(tmp_path, capsys, monkeypatch):
     assert main(["sweep", str(path), "--dry-run"]) == 0
     out = capsys.readouterr().out
     assert "4 runs (grid)" in out and "contact.mu=0.5" in out
-    assert main(["sweep", str(path), "--dry-run", "--realisations", "3"]) == 0
-    assert "4 runs x 3 realisations (grid)" in capsys.readouterr().out
+    # the planned cost: each run's flowing particles x steps, and their sum
+    from compare.sweep import _particle_steps
+
+    costs = [_particle_steps(s) for s in spec.scenes().values()]
+    assert f"{costs[0]:.3g} particle-steps)" in out.splitlines()[0]
+    assert f"planned: {sum(costs):.3g} flowing particle-steps" in out
+    assert main(["sweep", str(path), "--dry-run", "--realisations", "3", "--workers", "1"]) == 0
+    out = capsys.readouterr().out
+    assert "4 runs x 3 realisations (grid)" in out and f"planned: {3 * sum(costs):.3g}" in out
+    minutes = 3 * sum(costs) / PLAN_RATE / 60
+    assert f"{minutes:.0f} core-minutes of DEM, {minutes:.0f} min on 1 worker" in out
     monkeypatch.chdir(tmp_path)
     seeds = tmp_path / "seeds.toml"
     seeds.write_text("[sweep]\nseed = [0, 1]\n")
