@@ -302,6 +302,7 @@ def _add_reproduce(sub):
                         "differ, or whose P_s interval rests on fewer than 3 independent blocks, 1.5x "
                         "further from their checkpoints and analyse again (default: the preset's, 1 for "
                         "quick and the depth*-box20 presets, 0 for the others)")
+    p.add_argument("--dry-run", action="store_true", help="list the runs and their planned cost, and exit")
 
 
 def _exit_status(rep, arrested_ok=False):
@@ -317,8 +318,18 @@ def _exit_status(rep, arrested_ok=False):
 
 
 def _run_reproduce(args):
+    from compare.presets import get_preset
+    from compare.realisations import check_realisations
     from compare.reproduce import reproduce
 
+    if args.dry_run:
+        preset = get_preset(args.preset)
+        scenes = preset.scenes(check_realisations(args.realisations))
+        for name, scene in scenes.items():
+            print(name, _cost_text(scene))
+        print(f"{len(scenes)} runs, preset {preset.name!r}, out {args.out}")
+        print(_plan_text(list(scenes.values()), 1, args.workers))
+        return
     rep = reproduce(args.preset, args.out, scheduler=args.scheduler, workers=args.workers,
                     threads_per_run=args.threads_per_run, fit_unsteady=args.fit_unsteady,
                     render=not args.no_render, realisations=args.realisations, extend=args.extend)
@@ -377,29 +388,37 @@ def _run_sweep(args):
 PLAN_RATE = 4.0e6
 
 
-def _print_plan(spec, args):
-    """``segcal sweep --dry-run``: each run's point and planned cost, then the whole sweep's."""
+def _cost_text(scene):
+    """One run's planned cost: flowing particles, run length, flowing particle-steps."""
+    from compare.sweep import _particle_steps
+
+    return f"({scene.n_flowing} flowing, t_end {scene.time.t_end:g}: {_particle_steps(scene):.3g} particle-steps)"
+
+
+def _plan_text(scenes, copies, workers):
+    """The planned cost of ``scenes`` (each run ``copies`` times) on ``workers`` (None: cores)."""
     import os
 
     from compare.sweep import _particle_steps
 
+    total = copies * sum(_particle_steps(s) for s in scenes)
+    workers = workers or os.cpu_count() or 1
+    core_min = total / PLAN_RATE / 60.0
+    return (f"planned: {total:.3g} flowing particle-steps before any extension; at {PLAN_RATE:.2g} a run "
+            f"(hosts of this kind: 3.4-6e6; the rate a run reports is your host's) about {core_min:.0f} "
+            f"core-minutes of DEM, {core_min / min(workers, len(scenes) * copies):.0f} min on "
+            f"{workers} worker{'s' if workers != 1 else ''}")
+
+
+def _print_plan(spec, args):
+    """``segcal sweep --dry-run``: each run's point and planned cost, then the whole sweep's."""
     scenes = spec.scenes()
-    total = 0.0
     for (name, point), scene in zip(zip(spec.names, spec.points), scenes.values()):
-        cost = _particle_steps(scene)
-        total += cost
-        print(name, " ".join(f"{k}={v!r}" for k, v in point.items()),
-              f"({scene.n_flowing} flowing, t_end {scene.time.t_end:g}: {cost:.3g} particle-steps)")
-    total *= args.realisations
+        print(name, " ".join(f"{k}={v!r}" for k, v in point.items()), _cost_text(scene))
     each = f" x {args.realisations} realisations" if args.realisations > 1 else ""
     print(f"{len(spec.points)} runs{each} ({spec.mode}), base preset {spec.preset.name!r}, "
           f"out {args.out or spec.out}")
-    workers = args.workers or os.cpu_count() or 1
-    core_min = total / PLAN_RATE / 60.0
-    print(f"planned: {total:.3g} flowing particle-steps before any extension; at {PLAN_RATE:.2g} a run "
-          f"(hosts of this kind: 3.4-6e6; the rate a sweep reports is your host's) about {core_min:.0f} "
-          f"core-minutes of DEM, {core_min / min(workers, len(scenes) * args.realisations):.0f} min on "
-          f"{workers} worker{'s' if workers != 1 else ''}")
+    print(_plan_text(list(scenes.values()), args.realisations, args.workers))
 
 
 # --------------------------------------------------------------------------- main

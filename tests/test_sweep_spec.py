@@ -190,6 +190,22 @@ def test_tiny_sweep_with_realisations_combines_each_point(tmp_path):
         sweep(spec, tmp_path / "y", realisations=0)
 
 
+def test_reproduce_dry_run_lists_the_preset_s_runs_and_their_cost(tmp_path, capsys, monkeypatch):
+    from compare.sweep import _particle_steps
+
+    monkeypatch.chdir(tmp_path)
+    assert main(["reproduce", "--preset", "depth14-box20", "--dry-run", "--realisations", "2"]) == 0
+    out = capsys.readouterr().out
+    scenes = get_preset("depth14-box20").scenes(2)
+    lines = out.splitlines()
+    assert [ln.split()[0] for ln in lines[:20]] == list(scenes) and "ratio1.1-seed1" in scenes
+    first = scenes["ratio1.1-seed0"]
+    assert lines[0] == (f"ratio1.1-seed0 ({first.n_flowing} flowing, t_end 4000: "
+                        f"{_particle_steps(first):.3g} particle-steps)")
+    assert f"planned: {sum(map(_particle_steps, scenes.values())):.3g} flowing particle-steps" in out
+    assert "20 runs, preset 'depth14-box20'" in out and not (tmp_path / "reproduce").exists()   # nothing run
+
+
 @pytest.mark.parametrize("path", sorted((pathlib.Path(__file__).parent.parent / "docs" / "sweeps").glob("*.toml")),
                          ids=lambda p: p.name)
 def test_the_documented_sweep_files_load(path):
