@@ -777,9 +777,6 @@ def fit_command(run_dir, *, window=None, n_blocks=5, kappa=0.01, width=0.5, dz=0
             echo(f"{name}: no fit (s_d undefined)")
             continue
         echo(f"{name}: {_ci_text(fit)}")
-        if fit.method == "blocks" and fit.block_peclets.size < MIN_INTERVAL_BLOCKS:
-            echo(f"    only {fit.block_peclets.size} blocks of two correlation times in the window: the "
-                 "interval has 1 degree of freedom; a longer run would narrow it")
         hac = res.get(key + "_hac")
         if hac is not None and hac is not fit:
             echo(f"    with the misfit as correlated error: 95% [{hac.ci95[0]:.3f}, {hac.ci95[1]:.3f}] "
@@ -789,6 +786,10 @@ def fit_command(run_dir, *, window=None, n_blocks=5, kappa=0.01, width=0.5, dz=0
                        "n_eff": fit.n_eff,
                        "block_peclets": None if fit.block_peclets is None else fit.block_peclets.tolist(),
                        "ci95_hac": list(res[key + "_hac"].ci95) if res.get(key + "_hac") else None}
+    blocks = res["n_blocks_used"]
+    if blocks is not None and blocks < MIN_INTERVAL_BLOCKS:   # the same blocks for both scalings
+        echo(f"only {blocks} blocks of two correlation times in the window: the intervals have {blocks - 1} "
+             "degree(s) of freedom; a longer run would narrow them")
     if res["f"] is not None:
         z = record["halves_z"] = halves_z(ds, (t0, t1), n_blocks=n_blocks, kappa=kappa, bounds=bd)
         echo(f"the window's two halves fitted apart: z = {z:.2f} (first - second, in standard errors)"
