@@ -383,8 +383,11 @@ def _run_sweep(args):
 
 
 #: The DEM rate the dry run turns particle-steps into minutes with [flowing particle-steps/s a
-#: run, one thread]: 2-core hosts of this kind ran the presets' chutes at 3.4-6e6 (docs/reproduce.md);
-#: ``segcal reproduce`` and ``segcal sweep`` print the rate of the host they ran on.
+#: run, one thread]: 2-core hosts of this kind ran the presets' chutes (t_c 0.02) at 3.4-6e6
+#: (docs/reproduce.md); the rate depends on the contact law too: in the same chute 3.8e6 at
+#: t_c 0.05, 8.4e6 at 0.005 (more or fewer pairs in contact a step; docs/trade.md, "Contact
+#: stiffness at ~17.5 d_s"). ``segcal reproduce`` and ``segcal sweep`` print the rate of the host
+#: they ran on.
 PLAN_RATE = 4.0e6
 
 
@@ -405,7 +408,8 @@ def _plan_text(scenes, copies, workers):
     workers = workers or os.cpu_count() or 1
     core_min = total / PLAN_RATE / 60.0
     return (f"planned: {total:.3g} flowing particle-steps before any extension; at {PLAN_RATE:.2g} a run "
-            f"(hosts of this kind: 3.4-6e6; the rate a run reports is your host's) about {core_min:.0f} "
+            f"(hosts of this kind: 3.4-6e6 at the presets' t_c 0.02, more for stiffer contacts, less for "
+            f"softer; the rate a run reports is your host's) about {core_min:.0f} "
             f"core-minutes of DEM, {core_min / min(workers, len(scenes) * copies):.0f} min on "
             f"{workers} worker{'s' if workers != 1 else ''}")
 
