@@ -346,6 +346,25 @@ def _depth18_box20():
         "depth14-box20's time"))
 
 
+def _depth18_box20_tc01():
+    # depth18-box20 with the caption's contact law at t_c 0.01 instead of 0.02 (twice the
+    # steps): the stand-in for the caption's law that a 2-core machine runs in under an hour.
+    # In this chute t_c 0.005 and 0.01 agree at ratio 1.5 (7.34, 7.45) and both read ~20% above
+    # 0.02 (docs/trade.md, "Contact stiffness at ~17.5 d_s"); at all ten ratios, two seeds
+    # (docs/trade.md, "The caption's law at every ratio"): 0.95-1.20 of depth18-box20's three
+    # seeds (mean 1.08), eq. (13) P_max 7.21 and 7.60; 36.5 and 41.5 min end to end as sweeps
+    # on a host running 6.5-6.8e6 particle-steps/s a run, 1.1 carried to 6000 in seed 0.
+    # Run lengths are quick's, in time units: the extension decides where the slower approach
+    # at this stiffness needs more.
+    p = _depth18_box20()
+    return p.replace(name="depth18-box20-tc01", base=p.base.replace(contact={"t_c": 0.01}), summary=(
+        "depth18-box20-tc01 (docs/trade.md, 'The caption's law at every ratio'): depth18-box20 "
+        "(~17.5 d_s deep, 20 x 5 d_s box, dt = t_c/10, quick's run lengths and one extension) with "
+        "the caption's law at t_c 0.01, stiff enough that 0.005 reads the same at ratio 1.5: the "
+        "caption's law at under an hour on 2 cores (2x depth18-box20's steps); P_s 1.08x "
+        "depth18-box20's on average (two seeds)"), provisional=False)
+
+
 def _paper():
     import dem
 
@@ -370,7 +389,7 @@ def _paper_as_run():
 
 
 _FACTORIES = {"quick": _quick, "depth14-box20": _depth14_box20, "depth18-box20": _depth18_box20,
-              "paper-depth": _paper_depth,
+              "depth18-box20-tc01": _depth18_box20_tc01, "paper-depth": _paper_depth,
               "paper-depth-box20": _paper_depth_box20, "paper": _paper, "paper-as-run": _paper_as_run}
 PRESETS = tuple(_FACTORIES)
 
@@ -381,7 +400,8 @@ def preset_names() -> tuple:
 
 
 def get_preset(name) -> Preset:
-    """The preset called ``name`` (``quick``, ``depth14-box20``, ``depth18-box20``, ``paper-depth``,
+    """The preset called ``name`` (``quick``, ``depth14-box20``, ``depth18-box20``,
+    ``depth18-box20-tc01``, ``paper-depth``,
     ``paper-depth-box20``, ``paper``, ``paper-as-run``); a Preset is returned as is."""
     if isinstance(name, Preset):
         return name

@@ -3,6 +3,7 @@ every figure path, and the results tables."""
 
 import json
 import math
+import pathlib
 
 import numpy as np
 import pytest
@@ -230,6 +231,17 @@ def test_presets():
     d18 = get_preset("depth18-box20")
     assert d18.base.replace(particles={"n_small": 800}) == d14.base and d18.base.particles.n_small == 1000
     assert d18.t_end_by_ratio == q.t_end_by_ratio and d18.extend == 1 and not d18.provisional
+    # and at t_c 0.01 (the caption's law, stiff enough: docs/trade.md), its k_n and gamma_n
+    # derived anew (eq. 2), dt = t_c/10 as before, and the scenes the sweep measured it with
+    stiff = get_preset("depth18-box20-tc01")
+    assert stiff.base.replace(contact={"t_c": 0.02}) == d18.base and stiff.base.contact.t_c == 0.01
+    assert stiff.base.contact.k_n == pytest.approx(4.0 * d18.base.contact.k_n)
+    assert stiff.base.dt == pytest.approx(d18.base.dt / 2.0)
+    assert stiff.t_end_by_ratio == d18.t_end_by_ratio and stiff.extend == 1 and not stiff.provisional
+    from compare.sweep import scene_key
+    from compare.sweep_spec import load_spec
+    swept = load_spec((pathlib.Path(__file__).parent.parent / "docs" / "sweeps" / "depth18_tc01.toml").read_text()).scenes()
+    assert sorted(scene_key(s) for s in swept.values()) == sorted(scene_key(s) for s in stiff.scenes().values())
     from compare.cli import PRESETS as CLI_PRESETS
     assert CLI_PRESETS == preset_names()   # the command's choices are the presets
     with pytest.raises(ValueError, match="preset = 'fast'"):
