@@ -24,6 +24,10 @@ ratios each figure shows).
 - ``depth14-box20``, ``depth18-box20``: quick's chute 14 and ~17.5 d_s deep in a 20 x 5 d_s
   box with quick's run lengths: 15.5 min on 2 cores and P_s 0.99-1.15 of ``paper-depth-box20``
   (three seeds' means), and 1.3-1.7x that time with 0.92-1.07 (three seeds; docs/trade.md).
+- ``depth18-box20-tc01``: ``depth18-box20`` at t_c 0.01, the caption's contact law stiff
+  enough (0.005 reads the same at ratio 1.5): ~40 min on 2 cores, P_s 1.08x the t_c 0.02
+  chute's on average (0.95-1.20 ratio by ratio, two seeds; docs/trade.md, "The caption's law
+  at every ratio").
 - ``paper``: the paper's chute with the contact law of its Table 1 caption (r_c 0.6,
   t_c 0.005, mu 0.5), see DESIGN.md.
 - ``paper-as-run``: the paper's chute with the contact law its authors' driver ran
