@@ -1,8 +1,6 @@
 """benchmarks/cut_runs.py: a run cut at a fraction of its length is analysed as the shorter run."""
 
-import importlib.util
 import math
-import os
 
 import pytest
 
@@ -10,15 +8,10 @@ import dem
 from compare.presets import Preset
 from compare.reproduce import analyse_run
 
-_PATH = os.path.join(os.path.dirname(__file__), "..", "benchmarks", "cut_runs.py")
-
 
 @pytest.fixture(scope="module")
-def cut_runs():
-    spec = importlib.util.spec_from_file_location("cut_runs", _PATH)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+def cut_runs(load_benchmark):
+    return load_benchmark("cut_runs")
 
 
 def test_a_cut_run_reads_as_the_shorter_run(tmp_path, cut_runs):

@@ -3,25 +3,15 @@
 No DEM is run here (the study is a benchmark, docs/trade.md).
 """
 
-import importlib.util
-import os
-import sys
-
 import pytest
 
 from compare.presets import get_preset
 from compare.sweep_spec import load_spec
 
-_PATH = os.path.join(os.path.dirname(__file__), "..", "benchmarks", "dem_trade.py")
-
 
 @pytest.fixture(scope="module")
-def trade():
-    spec = importlib.util.spec_from_file_location("dem_trade", _PATH)
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules["dem_trade"] = mod  # dataclasses look their module up
-    spec.loader.exec_module(mod)
-    return mod
+def trade(load_benchmark):
+    return load_benchmark("dem_trade")
 
 
 def _diff(a, b):

@@ -1,20 +1,14 @@
 """benchmarks/stiffness_compare.py: P_s by t_c from sweeps' results.csv, means over the reference."""
 
-import importlib.util
 import os
 
 import pandas as pd
 import pytest
 
-_PATH = os.path.join(os.path.dirname(__file__), "..", "benchmarks", "stiffness_compare.py")
-
 
 @pytest.fixture(scope="module")
-def stiffness():
-    spec = importlib.util.spec_from_file_location("stiffness_compare", _PATH)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+def stiffness(load_benchmark):
+    return load_benchmark("stiffness_compare")
 
 
 def _sweep(path, rows):
