@@ -25,9 +25,9 @@ ratios each figure shows).
   box with quick's run lengths: 15.5 min on 2 cores and P_s 0.99-1.15 of ``paper-depth-box20``
   (three seeds' means), and 1.3-1.7x that time with 0.92-1.07 (three seeds; docs/trade.md).
 - ``depth18-box20-tc01``: ``depth18-box20`` at t_c 0.01, the caption's contact law stiff
-  enough (0.005 reads the same at ratio 1.5): ~40 min on 2 cores, P_s 1.08x the t_c 0.02
-  chute's on average (0.95-1.20 ratio by ratio, two seeds; docs/trade.md, "The caption's law
-  at every ratio").
+  enough (0.005 reads the same at ratio 1.5), with longer runs (``TC01_T_END``): about an hour
+  on 2 cores, P_max 7.84 and 8.06 (two seeds), the t_c 0.02 presets 0.81-1.34 of it ratio by
+  ratio (docs/trade.md, "The caption's law at every ratio").
 - ``paper``: the paper's chute with the contact law of its Table 1 caption (r_c 0.6,
   t_c 0.005, mu 0.5), see DESIGN.md.
 - ``paper-as-run``: the paper's chute with the contact law its authors' driver ran
@@ -350,23 +350,30 @@ def _depth18_box20():
         "depth14-box20's time"))
 
 
+#: depth18-box20-tc01's run lengths: quick's (``QUICK_T_END``) with the extensions its first two
+#: seeds took, then carried 1.5x further (docs/trade.md, "The caption's law at every ratio"): at
+#: quick's lengths all twenty runs at t_c 0.01 still had their window's second half above the
+#: first (halves z mean -1.6), and 1.5x further P_s rose 5.6% on average (seed 0).
+TC01_T_END = {1.1: 9000.0, 1.2: 3750.0, 1.3: 3000.0, 1.4: 3000.0, 1.5: 3375.0, 1.6: 3375.0,
+              1.7: 2250.0, 1.8: 1500.0, 1.9: 1500.0, 2.0: 1500.0}
+
+
 def _depth18_box20_tc01():
     # depth18-box20 with the caption's contact law at t_c 0.01 instead of 0.02 (twice the
-    # steps): the stand-in for the caption's law that a 2-core machine runs in under an hour.
-    # In this chute t_c 0.005 and 0.01 agree at ratio 1.5 (7.34, 7.45) and both read ~20% above
-    # 0.02 (docs/trade.md, "Contact stiffness at ~17.5 d_s"); at all ten ratios, two seeds
-    # (docs/trade.md, "The caption's law at every ratio"): 0.95-1.20 of depth18-box20's three
-    # seeds (mean 1.08), eq. (13) P_max 7.21 and 7.60; 36.5 and 41.5 min end to end as sweeps
-    # on a host running 6.5-6.8e6 particle-steps/s a run, 1.1 carried to 6000 in seed 0.
-    # Run lengths are quick's, in time units: the extension decides where the slower approach
-    # at this stiffness needs more.
+    # steps a time unit): the stand-in for the caption's law that a 2-core machine runs in
+    # about an hour. In this chute t_c 0.005 and 0.01 agree at ratio 1.5 (7.34, 7.45) and both
+    # read ~20% above 0.02 (docs/trade.md, "Contact stiffness at ~17.5 d_s"); measured at all
+    # ten ratios with two seeds (docs/trade.md, "The caption's law at every ratio"), at quick's
+    # lengths and then at these (TC01_T_END), where the stiffer, slower flow is nearer its
+    # steady state.
     p = _depth18_box20()
-    return p.replace(name="depth18-box20-tc01", base=p.base.replace(contact={"t_c": 0.01}), summary=(
+    return p.replace(name="depth18-box20-tc01", base=p.base.replace(contact={"t_c": 0.01}),
+                     t_end_by_ratio=TC01_T_END, summary=(
         "depth18-box20-tc01 (docs/trade.md, 'The caption's law at every ratio'): depth18-box20 "
-        "(~17.5 d_s deep, 20 x 5 d_s box, dt = t_c/10, quick's run lengths and one extension) with "
-        "the caption's law at t_c 0.01, stiff enough that 0.005 reads the same at ratio 1.5: the "
-        "caption's law at under an hour on 2 cores (2x depth18-box20's steps); P_s 1.08x "
-        "depth18-box20's on average (two seeds)"), provisional=False)
+        "(~17.5 d_s deep, 20 x 5 d_s box, dt = t_c/10, one extension) with the caption's law at "
+        "t_c 0.01, stiff enough that 0.005 reads the same at ratio 1.5, run lengths t = 1500 "
+        "(ratios 1.8-2.0) to 9000 (1.1): the caption's law in about an hour on 2 cores"),
+        provisional=False)
 
 
 def _paper():

@@ -237,11 +237,16 @@ def test_presets():
     assert stiff.base.replace(contact={"t_c": 0.02}) == d18.base and stiff.base.contact.t_c == 0.01
     assert stiff.base.contact.k_n == pytest.approx(4.0 * d18.base.contact.k_n)
     assert stiff.base.dt == pytest.approx(d18.base.dt / 2.0)
-    assert stiff.t_end_by_ratio == d18.t_end_by_ratio and stiff.extend == 1 and not stiff.provisional
+    # its lengths: at least 1.5x quick's at every ratio (the stiffer flow creeps longer)
+    assert all(stiff.scene(r).time.t_end >= 1.5 * q.scene(r).time.t_end for r in stiff.ratios)
+    assert stiff.extend == 1 and not stiff.provisional
     from compare.sweep import scene_key
     from compare.sweep_spec import load_spec
     swept = load_spec((pathlib.Path(__file__).parent.parent / "docs" / "sweeps" / "depth18_tc01.toml").read_text()).scenes()
-    assert sorted(scene_key(s) for s in swept.values()) == sorted(scene_key(s) for s in stiff.scenes().values())
+    assert sorted(swept.values(), key=scene_key) == sorted(stiff.scenes().values(), key=scene_key)
+    # the runs measured first at quick's lengths (depth18-box20 at t_c 0.01) are the same runs
+    first = {scene_key(d18.scene(r).replace(contact={"t_c": 0.01})) for r in d18.ratios}
+    assert first == {scene_key(s) for s in swept.values()}
     from compare.cli import PRESETS as CLI_PRESETS
     assert CLI_PRESETS == preset_names()   # the command's choices are the presets
     with pytest.raises(ValueError, match="preset = 'fast'"):
