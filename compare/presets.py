@@ -40,10 +40,10 @@ gives P_s 27% lower at ratio 2 (7.07 against 9.70) and 11% lower at 1.5, close t
 paper's own values, so quick's P_s are those of a half-depth flow: with its measured run
 lengths 9-56% above ``paper-depth-box20``'s (docs/reproduce.md); ``paper-depth`` and
 ``paper-depth-box20`` are the settings that match the paper, at ~5x and ~10x quick's cost.
-Every preset but ``paper`` and ``paper-as-run`` runs the caption's law at t_c 0.02, not its
-0.005: measured since in ``depth18-box20``'s chute (two seeds a point), t_c 0.005 and 0.01 give
-P_s ~20% higher at ratio 1.5 (+6% and -3% at 2.0) and softer contacts 8-31% lower, so these
-presets read ~17% below the caption's law at 1.5 (docs/trade.md, "Contact stiffness at
+Every preset but ``paper``, ``paper-as-run`` and ``depth18-box20-tc01`` runs the caption's
+law at t_c 0.02, not its 0.005: measured since in ``depth18-box20``'s chute (two seeds a
+point), t_c 0.005 and 0.01 give P_s ~20% higher at ratio 1.5 (+6% and -3% at 2.0) and softer
+contacts 8-31% lower, so these presets read ~17% below the caption's law at 1.5 (docs/trade.md, "Contact stiffness at
 ~17.5 d_s"); their values are kept at 0.02, where their P_s and run lengths were measured.
 The run lengths (``PAPER_DEPTH_T_END``) are measured at every ratio in ``paper-depth``'s chute
 (two complete sets and single long runs); ``paper`` and ``paper-as-run`` use them in the
