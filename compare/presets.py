@@ -43,8 +43,9 @@ lengths 9-56% above ``paper-depth-box20``'s (docs/reproduce.md); ``paper-depth``
 Every preset but ``paper``, ``paper-as-run`` and ``depth18-box20-tc01`` runs the caption's
 law at t_c 0.02, not its 0.005: measured since in ``depth18-box20``'s chute (two seeds a
 point), t_c 0.005 and 0.01 give P_s ~20% higher at ratio 1.5 (+6% and -3% at 2.0) and softer
-contacts 8-31% lower, so these presets read ~17% below the caption's law at 1.5 (docs/trade.md, "Contact stiffness at
-~17.5 d_s"); their values are kept at 0.02, where their P_s and run lengths were measured.
+contacts 8-31% lower, so these presets read ~17% below the caption's law at 1.5
+(docs/trade.md, "Contact stiffness at ~17.5 d_s"); their values are kept at 0.02, where their
+P_s and run lengths were measured.
 The run lengths (``PAPER_DEPTH_T_END``) are measured at every ratio in ``paper-depth``'s chute
 (two complete sets and single long runs); ``paper`` and ``paper-as-run`` use them in the
 paper's own box and contact laws, where they are not measured (PROVISIONAL: their
