@@ -69,9 +69,7 @@ def main(argv=None):
         print(f"| {r:g} | " + " | ".join(f"{v:.3g}" if math.isfinite(v) else "-" for v in vals)
               + f" | {paper:.3g} | {by_ref} | {by_paper} |")
     if a.out:
-        import matplotlib
-
-        matplotlib.use("Agg")
+        from compare.figures._common import save   # Agg; PNG and PDF at the figures' resolution
         import matplotlib.pyplot as plt
 
         fig, ax = plt.subplots(figsize=(5.6, 3.8))
@@ -90,9 +88,8 @@ def main(argv=None):
         ax.set_ylim(bottom=0)
         ax.legend(fontsize=7)
         fig.tight_layout()
-        fig.savefig(a.out, dpi=150)
-        fig.savefig(os.path.splitext(a.out)[0] + ".pdf")
-        print(f"wrote {a.out}")
+        png, pdf = save(fig, os.path.dirname(a.out) or ".", os.path.splitext(os.path.basename(a.out))[0])
+        print(f"wrote {png} and {pdf}")
 
 
 if __name__ == "__main__":

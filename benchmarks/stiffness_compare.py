@@ -67,9 +67,7 @@ def main(argv=None):
             each = ", ".join(f"{p:.2f} [{lo:.2f}, {hi:.2f}] ({s})" for s, p, lo, hi in got)
             print(f"| {r:g} | {t_c:g} | {each} | {mean:.2f} | {mean / ref_mean:.2f} | {np.mean(speed[r, t_c]):.2f} |")
     if a.out:
-        import matplotlib
-
-        matplotlib.use("Agg")
+        from compare.figures._common import save   # Agg; PNG and PDF at the figures' resolution
         import matplotlib.pyplot as plt
 
         fig, ax = plt.subplots(figsize=(6, 4))
@@ -86,9 +84,8 @@ def main(argv=None):
         ax.set_ylabel(r"$P_s$ (eq. 7 fit, 95% interval)")
         ax.legend(fontsize=8)
         fig.tight_layout()
-        fig.savefig(a.out, dpi=120)
-        fig.savefig(os.path.splitext(a.out)[0] + ".pdf")
-        print(f"wrote {a.out}")
+        png, pdf = save(fig, os.path.dirname(a.out) or ".", os.path.splitext(os.path.basename(a.out))[0])
+        print(f"wrote {png} and {pdf}")
 
 
 if __name__ == "__main__":
