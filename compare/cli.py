@@ -303,6 +303,10 @@ def _add_reproduce(sub):
                         "differ, or whose P_s interval rests on fewer than 3 independent blocks, 1.5x "
                         "further from their checkpoints and analyse again (default: the preset's, 1 for "
                         "quick and the depth*-box20 presets, 0 for the others)")
+    p.add_argument("--t-end-factor", type=float, default=1.0, metavar="F",
+                   help="every run F times as long as the preset says (rounded up to its output interval): "
+                        "run again with the same --out, a finished set's runs continue from their "
+                        "checkpoints (default 1)")
     p.add_argument("--dry-run", action="store_true", help="list the runs and their planned cost, and exit")
 
 
@@ -321,11 +325,11 @@ def _exit_status(rep, arrested_ok=False):
 def _run_reproduce(args):
     from compare.presets import get_preset
     from compare.realisations import check_realisations
-    from compare.reproduce import reproduce
+    from compare.reproduce import reproduce, scaled_lengths
 
     if args.dry_run:
         preset = get_preset(args.preset)
-        scenes = preset.scenes(check_realisations(args.realisations))
+        scenes = scaled_lengths(preset.scenes(check_realisations(args.realisations)), args.t_end_factor)
         for name, scene in scenes.items():
             print(name, _cost_text(scene))
         print(f"{len(scenes)} runs, preset {preset.name!r}, out {args.out}")
@@ -333,7 +337,8 @@ def _run_reproduce(args):
         return
     rep = reproduce(args.preset, args.out, scheduler=args.scheduler, workers=args.workers,
                     threads_per_run=args.threads_per_run, fit_unsteady=args.fit_unsteady,
-                    render=not args.no_render, realisations=args.realisations, extend=args.extend)
+                    render=not args.no_render, realisations=args.realisations, extend=args.extend,
+                    t_end_factor=args.t_end_factor)
     code = _exit_status(rep)
     if code:
         raise SystemExit(code)
@@ -364,6 +369,10 @@ def _add_sweep(sub):
                    help="as segcal reproduce's (default: the base preset's, 1 for quick)")
     p.add_argument("--realisations", type=int, default=1, metavar="N",
                    help="runs per point (seeds seed .. seed+N-1), combined into its row; runs.csv each run")
+    p.add_argument("--t-end-factor", type=float, default=1.0, metavar="F",
+                   help="every run F times as long as the file says (rounded up to its output interval): "
+                        "run again with the same --out, a finished set's runs continue from their "
+                        "checkpoints (default 1)")
     p.add_argument("--dry-run", action="store_true", help="list the runs and their planned cost, and exit")
 
 
@@ -377,7 +386,7 @@ def _run_sweep(args):
         return
     rep = sweep(spec, args.out, scheduler=args.scheduler, workers=args.workers,
                 threads_per_run=args.threads_per_run, fit_unsteady=args.fit_unsteady, extend=args.extend,
-                realisations=args.realisations)
+                realisations=args.realisations, t_end_factor=args.t_end_factor)
     code = _exit_status(rep, arrested_ok=True)
     if code:
         raise SystemExit(code)
@@ -417,7 +426,9 @@ def _plan_text(scenes, copies, workers):
 
 def _print_plan(spec, args):
     """``segcal sweep --dry-run``: each run's point and planned cost, then the whole sweep's."""
-    scenes = spec.scenes()
+    from compare.reproduce import scaled_lengths
+
+    scenes = scaled_lengths(spec.scenes(), args.t_end_factor)
     for (name, point), scene in zip(zip(spec.names, spec.points), scenes.values()):
         print(name, " ".join(f"{k}={v!r}" for k, v in point.items()), _cost_text(scene))
     each = f" x {args.realisations} realisations" if args.realisations > 1 else ""

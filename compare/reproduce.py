@@ -37,8 +37,8 @@ import numpy as np
 from compare.fit import HALVES_Z_NOTE, MIN_INTERVAL_BLOCKS
 
 __all__ = ["reproduce", "sweep", "run_task", "analyse_profiles", "analyse_run", "run_end", "needs_longer",
-           "saturation_by", "write_figures", "write_table", "Reproduction", "RunAnalysis", "RESULT_COLUMNS",
-           "EXTRA_COLUMNS", "HALVES_Z_NOTE", "MIN_INTERVAL_BLOCKS"]
+           "scaled_lengths", "saturation_by", "write_figures", "write_table", "Reproduction", "RunAnalysis",
+           "RESULT_COLUMNS", "EXTRA_COLUMNS", "HALVES_Z_NOTE", "MIN_INTERVAL_BLOCKS"]
 
 #: The columns of results.csv the issue fixes, in order.
 RESULT_COLUMNS = ("size_ratio", "peclet", "peclet_ci_low", "peclet_ci_high", "peclet_dense",
@@ -718,6 +718,22 @@ def _longer(scene, factor=EXTEND_FACTOR):
     return scene.replace(time={"t_end": math.ceil(scene.time.t_end * factor / every - 1e-9) * every})
 
 
+def scaled_lengths(scenes, t_end_factor):
+    """``{name: scene}`` with every run ``t_end_factor`` times as long (rounded up to its
+    output interval; the names, hence the run directories, unchanged); 1: as they are.
+
+    How a finished set whose runs still creep is carried further (``--t-end-factor``): run
+    keys leave ``t_end`` out, so each run continues from its checkpoint in its directory and
+    ends as a run made to the new length at once. A factor below 1 analyses the runs' first
+    part only (:func:`run_end`), at no cost."""
+    f = t_end_factor
+    if isinstance(f, bool) or not isinstance(f, (int, float)) or not math.isfinite(f) or f <= 0:
+        raise ValueError(f"t_end_factor = {f!r}: must be a number > 0 (1: the run lengths as given)")
+    if f == 1:
+        return dict(scenes)
+    return {name: _longer(scene, f) for name, scene in scenes.items()}
+
+
 def _extending_task(scene, run_dir, threads, *, task, preset, extend, fit_unsteady):
     """Sweep task: ``task``, then, up to ``extend`` times while :func:`needs_longer` says so of
     the run's analysis (as :func:`_safe_analyse` makes it), the same run carried
@@ -820,7 +836,7 @@ def _run_extending(scenes, preset, out_dir, *, extend, echo, task=None, **kw):
 
 def reproduce(preset="quick", out="reproduce", *, scheduler=None, workers=None, threads_per_run=None,
               task=None, progress=True, render=True, fit_unsteady=False, realisations=1, extend=None,
-              echo=print):
+              t_end_factor=1.0, echo=print):
     """Run the preset's size ratios, fit P_s and eq. (13), write Figs. 2-6 and the tables.
 
     Parameters
@@ -852,6 +868,10 @@ def reproduce(preset="quick", out="reproduce", *, scheduler=None, workers=None, 
         from their checkpoints, and analyse again (default: the preset's ``extend``, 1 for
         quick, 0 for the others; 0: the preset's lengths only). results.json records each
         extended run's lengths under ``extended``.
+    t_end_factor : float
+        Every run this many times as long as the preset says (:func:`scaled_lengths`): a
+        finished set in ``out`` is continued from its checkpoints (results.json
+        ``t_end_factor``).
     echo : callable
         Where the report lines go (default ``print``).
 
@@ -869,12 +889,16 @@ def reproduce(preset="quick", out="reproduce", *, scheduler=None, workers=None, 
     echo(f"reproduce: preset {preset.name!r}: {preset.summary or ''}")
     if preset.provisional:
         echo("reproduce: NOTE the preset's values are provisional (issue 7's trade study sets them)")
-    scenes = preset.scenes(realisations)
+    scenes = scaled_lengths(preset.scenes(realisations), t_end_factor)
+    if t_end_factor != 1:
+        echo(f"reproduce: run lengths {t_end_factor:g}x the preset's (t_end_factor)")
     scenes, results, analyses, timings, extended = _run_extending(
         scenes, preset, out_dir, extend=preset.extend if extend is None else extend, task=task,
         scheduler=scheduler, workers=workers, threads_per_run=threads_per_run, progress=progress,
         fit_unsteady=fit_unsteady, echo=echo)
     extra = {"extended": extended} if extended is not None else {}
+    if t_end_factor != 1:
+        extra["t_end_factor"] = t_end_factor
     if realisations > 1:
         run_rows = [{**a.row, "seed": scenes[name].seed} for name, a in analyses.items()]
         write_table(run_rows, out_dir / "runs.csv", leading=("seed",))
@@ -937,7 +961,8 @@ def _report(rep, echo):
 
 
 def sweep(spec, out=None, *, preset=None, scheduler=None, workers=None, threads_per_run=None,
-          task=None, progress=True, fit_unsteady=False, extend=None, realisations=1, echo=print):
+          task=None, progress=True, fit_unsteady=False, extend=None, realisations=1, t_end_factor=1.0,
+          echo=print):
     """``segcal sweep SWEEP.toml``: run a list or grid of scenes and tabulate P_s for each.
 
     Parameters
@@ -955,6 +980,10 @@ def sweep(spec, out=None, *, preset=None, scheduler=None, workers=None, threads_
         combined into the point's row as :func:`reproduce` combines a ratio's
         (:func:`compare.realisations.combine_realisations`, the scatter factor pooled over the
         points); ``runs.csv`` holds each run's row. A sweep over ``seed`` itself is refused.
+    t_end_factor : float
+        Every run this many times as long as the file says (:func:`scaled_lengths`; a swept
+        ``time.t_end`` is tabulated as run): a finished sweep in ``out`` is continued from
+        its checkpoints.
 
     Writes ``out/results.csv`` (the swept fields first, then the columns of reproduce's
     table), ``out/results.json`` (the spec, every row and run with its scene),
@@ -977,19 +1006,23 @@ def sweep(spec, out=None, *, preset=None, scheduler=None, workers=None, threads_
         raise ValueError("realisations: the sweep already sweeps seed; give one or the other")
     out_dir = Path(out if out is not None else spec.out)
     out_dir.mkdir(parents=True, exist_ok=True)
-    point_scenes = spec.scenes()
+    point_scenes = scaled_lengths(spec.scenes(), t_end_factor)
     points = dict(zip(point_scenes, spec.points))
+    if "time.t_end" in spec.fields:   # the table says how long the runs went
+        points = {name: {**p, "time.t_end": point_scenes[name].time.t_end} for name, p in points.items()}
     scenes = realisation_scenes(point_scenes, realisations)
     point_of = {run: name for name, scene in point_scenes.items()
                 for run in realisation_scenes({name: scene}, realisations)}
     echo(f"sweep: {len(scenes)} runs ({spec.mode} over {', '.join(spec.fields)}"
          f"{f', {realisations} realisations a point' if realisations > 1 else ''}), base preset "
-         f"{spec.preset.name!r}")
+         f"{spec.preset.name!r}" + (f", run lengths {t_end_factor:g}x the file's" if t_end_factor != 1 else ""))
     scenes, results, analyses, timings, extended = _run_extending(
         scenes, spec.preset, out_dir, extend=spec.preset.extend if extend is None else extend, task=task,
         scheduler=scheduler, workers=workers, threads_per_run=threads_per_run, progress=progress,
         fit_unsteady=fit_unsteady, echo=echo)
     extra = {"extended": extended} if extended is not None else {}
+    if t_end_factor != 1:
+        extra["t_end_factor"] = t_end_factor
     if realisations == 1:
         rows = [{**points[name], **a.row} for name, a in analyses.items()]
     else:

@@ -153,6 +153,20 @@ def test_changed_run_lengths_extend_and_reuse_the_runs(tmp_path, tiny_preset, sc
         assert row[column] == pytest.approx(fresh[column], nan_ok=True), column
 
 
+def test_t_end_factor_continues_a_finished_reproduce(tmp_path, tiny_preset, scheduler):
+    """reproduce(t_end_factor=...) runs every ratio that much longer in the same directories,
+    continued from their checkpoints, and records the factor."""
+    out = tmp_path / "out"
+    one = tiny_preset.replace(ratios=(2.0,))
+    kw = dict(scheduler=scheduler, progress=False, fit_unsteady=True, render=False, echo=lambda s: None)
+    first = R.reproduce(one, out, **kw)
+    longer = R.reproduce(one, out, t_end_factor=1.5, **kw)
+    assert longer.runs[0].run_dir == first.runs[0].run_dir and not longer.runs[0].reused
+    assert "resume at step" in _log(longer.runs[0].run_dir)
+    assert longer.rows[0]["t_end"] == pytest.approx(0.24, abs=one.base.dt)
+    assert json.loads((out / "results.json").read_text())["t_end_factor"] == 1.5
+
+
 def test_realisations_run_each_seed_and_combine_them(tmp_path, tiny_preset, scheduler):
     out = tmp_path / "out"
     rep = R.reproduce(tiny_preset, out, scheduler=scheduler, progress=False, fit_unsteady=True, render=False,

@@ -204,6 +204,10 @@ def test_reproduce_dry_run_lists_the_preset_s_runs_and_their_cost(tmp_path, caps
                         f"{_particle_steps(first):.3g} particle-steps)")
     assert f"planned: {sum(map(_particle_steps, scenes.values())):.3g} flowing particle-steps" in out
     assert "20 runs, preset 'depth14-box20'" in out and not (tmp_path / "reproduce").exists()   # nothing run
+    assert main(["reproduce", "--preset", "depth14-box20", "--dry-run", "--t-end-factor", "1.5"]) == 0
+    assert capsys.readouterr().out.splitlines()[0].startswith(f"ratio1.1 ({first.n_flowing} flowing, t_end 6000:")
+    assert main(["reproduce", "--dry-run", "--t-end-factor", "-1"]) == 2
+    assert "t_end_factor = -1.0: must be a number > 0" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("path", sorted((pathlib.Path(__file__).parent.parent / "docs" / "sweeps").glob("*.toml")),
@@ -214,3 +218,43 @@ def test_the_documented_sweep_files_load(path):
     scenes = spec.scenes()
     assert scenes and all(isinstance(s, dem.Scene) for s in scenes.values())
     assert spec.out.startswith("runs/")   # documented sweeps write under runs/, which git ignores
+
+
+def test_t_end_factor_carries_a_finished_sweep_further_in_its_directories(tmp_path):
+    """--t-end-factor: the same run directories continued from their checkpoints (not made
+    again), the table's swept t_end the one run; back at 1 the runs are reused and cut."""
+    from distributed import LocalCluster
+
+    from compare.reproduce import sweep
+
+    base = dem.Scene.tiny(1.5, n_small=40, t_end=0.04, time={"output_interval": 0.01, "checkpoint_interval": 0.02})
+    tiny = Preset("tiny", base, ratios=(1.5,), steady={"n_blocks": 4, "min_tail": 0.5}, n_blocks=1)
+    spec = parse_spec({"mode": "zip", "sweep": {"time.t_end": [0.02, 0.03], "contact.mu": [0.3, 0.5]}}, preset=tiny)
+    kw = dict(progress=False, echo=lambda s: None)
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
+        first = sweep(spec, tmp_path, scheduler=cluster.scheduler_address, **kw)
+        longer = sweep(spec, tmp_path, scheduler=cluster.scheduler_address, t_end_factor=2, **kw)
+        again = sweep(spec, tmp_path, scheduler=cluster.scheduler_address, **kw)
+    assert [r.run_dir for r in longer.runs] == [r.run_dir for r in first.runs]
+    assert not any(r.reused for r in longer.runs) and all(r.reused for r in again.runs)
+    for r in longer.runs:
+        with open(os.path.join(r.run_dir, "log.txt")) as f:
+            assert "resume at step" in f.read()
+    assert [row["time.t_end"] for row in longer.rows] == pytest.approx([0.04, 0.06])
+    assert [row["t_end"] for row in longer.rows] == pytest.approx([0.04, 0.06], abs=base.dt)
+    assert [row["t_end"] for row in again.rows] == pytest.approx([0.02, 0.03], abs=base.dt)
+    assert json.loads((tmp_path / "results.json").read_text()).get("t_end_factor") is None
+    table = pd.read_csv(tmp_path / "results.csv")
+    assert list(table["time.t_end"]) == [0.02, 0.03]
+
+
+def test_scaled_lengths_round_up_to_the_output_interval_and_refuse_bad_factors():
+    from compare.reproduce import scaled_lengths
+
+    scene = dem.Scene.tiny(1.5, n_small=40, t_end=0.04, time={"output_interval": 0.01})
+    assert scaled_lengths({"a": scene}, 1) == {"a": scene}
+    assert scaled_lengths({"a": scene}, 1.6)["a"].time.t_end == pytest.approx(0.07)   # 0.064 rounded up
+    assert scaled_lengths({"a": scene}, 0.5)["a"].time.t_end == pytest.approx(0.02)
+    for bad in (0, -1.5, float("nan"), float("inf"), True, "2"):
+        with pytest.raises(ValueError, match="t_end_factor"):
+            scaled_lengths({"a": scene}, bad)
