@@ -112,7 +112,8 @@ def combine_realisations(rows, *, columns=("peclet", "peclet_dense"), by="size_r
         The combined rows, one per group (the columns of the per-run rows, plus
         ``n_realisations`` (used), ``n_runs`` and ``<column>_spread``, the standard deviation
         between the realisations used; the other numbers are their means, ``peclet_halves_z``
-        too), and ``{column: scatter_factor(...)}``. A ratio is
+        too; ``peclet_blocks`` the fewest independent blocks any of them rests on), and
+        ``{column: scatter_factor(...)}``. A ratio is
         ``status = "ok"`` when every realisation is, steady when at least one is (then its
         mean enters eq. 13); ``steady_time`` is the latest of its realisations'.
     """
@@ -137,6 +138,9 @@ def combine_realisations(rows, *, columns=("peclet", "peclet_dense"), by="size_r
             vals = [r[c] for r in pool if np.isfinite(r.get(c, math.nan))]
             row[c] = float(np.mean(vals)) if vals else math.nan
         row["steady_time"] = max((r["steady_time"] for r in ok), default=math.nan)
+        # the weakest realisation's count: the row warns of a short window if any run's does
+        blocks = [r["peclet_blocks"] for r in pool if np.isfinite(r.get("peclet_blocks", math.nan))]
+        row["peclet_blocks"] = min(blocks) if blocks else math.nan
         for c in columns:
             value, se_col, lo_col, hi_col = _SCALINGS[c]
             use = [r for r in pool if _usable(r, c)]

@@ -57,6 +57,19 @@ def test_failed_and_unsteady_realisations():
     assert not b["steady"] and b["status"] == "not steady, fitted" and b["peclet"] == pytest.approx(6.0)
 
 
+def test_a_combined_row_keeps_the_fewest_blocks_of_its_realisations():
+    """The short-window warning of one realisation survives the combination (it was NaN)."""
+    from compare.reproduce import MIN_INTERVAL_BLOCKS, _row_text
+
+    rows = [_row(1.5, 8.0, 0.3, peclet_blocks=5), _row(1.5, 8.4, 0.3, peclet_blocks=2),
+            _row(2.0, 9.0, 0.3, peclet_blocks=5), _row(2.0, 9.2, 0.3, peclet_blocks=float("nan")),
+            _row(2.0, 9.1, 0.3, status="run failed", peclet_blocks=1)]
+    a, b = combine_realisations(rows)[0]
+    assert a["peclet_blocks"] == 2 < MIN_INTERVAL_BLOCKS and b["peclet_blocks"] == 5   # failed runs not counted
+    assert "rests on 2 independent blocks" in _row_text({**a, "peclet_halves_z": 0.0})
+    assert math.isnan(combine_realisations([_row(1.5, 8.0, 0.3)])[0][0]["peclet_blocks"])
+
+
 def test_scatter_factor_needs_two_realisations_somewhere():
     sc = scatter_factor([[_row(1.5, 8.0, 0.3)], [_row(2.0, 9.0, 0.3)]])
     assert math.isnan(sc["birge_ratio"]) and sc["factor"] == 1.0 and sc["dof"] == 0
