@@ -48,24 +48,23 @@ def main(argv=None):
 
     import numpy as np
 
-    runs = defaultdict(list)                       # (ratio, t_c) -> [(seed, P_s, low, high)]
-    speed = defaultdict(list)                      # (ratio, t_c) -> [velocity]
+    runs = defaultdict(list)                       # (ratio, t_c) -> [(seed, P_s, low, high, velocity)]
     for path in a.dirs:
-        for ratio, t_c, seed, p, lo, hi, v in _rows(path):
-            runs[ratio, t_c].append((seed, p, lo, hi))
-            speed[ratio, t_c].append(v)
+        for ratio, t_c, *run in _rows(path):
+            runs[ratio, t_c].append(tuple(run))
     ratios = sorted({r for r, _ in runs})
     print("| d_l/d_s | t_c | runs: P_s [95%] (seed) | mean | over t_c = "
           f"{a.reference:g} | mean velocity [sqrt(g d_s)] |")
     print("|---|---|---|---|---|---|")
     for r in ratios:
         ref = runs.get((r, a.reference))
-        ref_mean = np.mean([p for _, p, _, _ in ref]) if ref else np.nan
+        ref_mean = np.mean([run[1] for run in ref]) if ref else np.nan
         for t_c in sorted(t for q, t in runs if q == r):
             got = runs[r, t_c]
-            mean = np.mean([p for _, p, _, _ in got])
-            each = ", ".join(f"{p:.2f} [{lo:.2f}, {hi:.2f}] ({s})" for s, p, lo, hi in got)
-            print(f"| {r:g} | {t_c:g} | {each} | {mean:.2f} | {mean / ref_mean:.2f} | {np.mean(speed[r, t_c]):.2f} |")
+            mean = np.mean([run[1] for run in got])
+            each = ", ".join(f"{p:.2f} [{lo:.2f}, {hi:.2f}] ({s})" for s, p, lo, hi, _ in got)
+            speed = np.mean([run[4] for run in got])
+            print(f"| {r:g} | {t_c:g} | {each} | {mean:.2f} | {mean / ref_mean:.2f} | {speed:.2f} |")
     if a.out:
         from compare.figures._common import save   # Agg; PNG and PDF at the figures' resolution
         import matplotlib.pyplot as plt
@@ -75,10 +74,10 @@ def main(argv=None):
             colour = f"C{i}"
             t_cs = sorted(t for q, t in runs if q == r)
             for t_c in t_cs:
-                for _, p, lo, hi in runs[r, t_c]:
+                for _, p, lo, hi, _ in runs[r, t_c]:
                     ax.errorbar(t_c, p, yerr=[[p - lo], [hi - p]], fmt="o", color=colour, alpha=0.5, ms=4,
                                 capsize=2)
-            ax.plot(t_cs, [np.mean([p for _, p, _, _ in runs[r, t]]) for t in t_cs], "-", color=colour,
+            ax.plot(t_cs, [np.mean([run[1] for run in runs[r, t]]) for t in t_cs], "-", color=colour,
                     label=f"d_l/d_s = {r:g} (mean)")
         ax.set_xlabel(r"$t_c$ of a small-small collision [$\sqrt{d_s/g}$]  (dt = $t_c$/10)")
         ax.set_ylabel(r"$P_s$ (eq. 7 fit, 95% interval)")
