@@ -995,7 +995,7 @@ def sweep(spec, out=None, *, preset=None, scheduler=None, workers=None, threads_
     Returns a :class:`Reproduction` (its ``figures``: that plot's status).
     """
     from compare.realisations import check_realisations, combine_realisations, describe_scatter, realisation_scenes
-    from compare.sweep_spec import SweepSpec, load_spec
+    from compare.sweep_spec import SweepSpec, load_spec, series_fields
 
     t_start = time.perf_counter()
     if not isinstance(spec, SweepSpec):
@@ -1037,7 +1037,7 @@ def sweep(spec, out=None, *, preset=None, scheduler=None, workers=None, threads_
     write_table(rows, out_dir / "results.csv", leading=spec.fields)
     by_ratio = None
     if "particles.size_ratio" in spec.fields:
-        by_ratio = saturation_by(rows, [f for f in spec.fields if f != "particles.size_ratio"])
+        by_ratio = saturation_by(rows, series_fields(rows, spec.fields, "particles.size_ratio"))
         extra["saturation_by"] = by_ratio
         for sat in by_ratio:
             echo(f"sweep: {_describe_saturation(sat)}")

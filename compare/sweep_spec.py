@@ -32,9 +32,14 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-__all__ = ["SweepSpec", "load_spec", "parse_spec", "resolve_field", "scene_fields", "MODES"]
+__all__ = ["SweepSpec", "load_spec", "parse_spec", "resolve_field", "scene_fields", "series_fields", "MODES",
+           "RUN_CONTROL_FIELDS"]
 
 MODES = ("grid", "zip")
+#: Fields that say how long a run goes and how often it writes, not what flows: zipped with
+#: the size ratio (each ratio its own run length, as the presets run them) they do not split a
+#: sweep into series (:func:`series_fields`).
+RUN_CONTROL_FIELDS = ("time.t_end", "time.output_interval", "time.checkpoint_interval")
 _TOP_KEYS = ("preset", "mode", "out", "sweep", "scene", "analysis")
 _ANALYSIS_KEYS = ("width", "dz", "kappa", "n_blocks", "window")
 
@@ -70,6 +75,19 @@ def resolve_field(key: str, where: str = "sweep") -> str:
         raise ValueError(f"{where}.{key}: ambiguous, name one of {', '.join(matches)}")
     raise ValueError(f"{where}.{key}: not a Scene field (write section.key, e.g. contact.mu; "
                      "see docs/dem.md for the fields)")
+
+
+def series_fields(rows, fields, x_field):
+    """The swept fields whose combinations make a sweep's series (the curves of its plot, its
+    eq. 13 fits): every field but ``x_field``, less the :data:`RUN_CONTROL_FIELDS` that take
+    one value at each value of ``x_field`` among ``rows`` (a zip of size ratios with their own
+    run lengths is one curve, not one point per length; a grid over run lengths keeps a curve
+    per length)."""
+    def follows_x(f):
+        seen = {}
+        return all(seen.setdefault(repr(r[x_field]), repr(r[f])) == repr(r[f]) for r in rows)
+
+    return [f for f in fields if f != x_field and not (f in RUN_CONTROL_FIELDS and follows_x(f))]
 
 
 def _flatten(table, prefix=""):

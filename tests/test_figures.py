@@ -293,3 +293,20 @@ def test_sweep_plot_draws_each_series_eq13_fit():
     x, y = dashed[0].get_data()
     assert np.allclose(y, saturation(x, 6.0, 5.0)) and x[0] == 1.0
     plt.close(fig)
+
+
+def test_sweep_plot_a_run_length_zipped_with_the_ratio_is_one_series():
+    """Each ratio its own t_end (a zip, as the presets run): one curve with its eq. (13) fit,
+    not one point per run length; a grid over run lengths keeps a curve per length."""
+    zipped = [{"particles.size_ratio": r, "time.t_end": t, "peclet": float(saturation(r, 7.0, 5.0))}
+              for r, t in ((1.2, 3000.0), (1.5, 2000.0), (2.0, 1500.0))]
+    fits = [{"series": {}, "P_max": 7.0, "k": 5.0}]
+    fig = sweep_peclet.plot(zipped, ["particles.size_ratio", "time.t_end"], fits=fits)
+    (ax,) = fig.axes
+    assert [c.get_label() for c in ax.containers] == ["P_s"]
+    assert len([ln for ln in ax.lines if ln.get_linestyle() == "--"]) == 1
+    plt.close(fig)
+    grid = [{**row, "time.t_end": t} for row in zipped for t in (1000.0, 2000.0)]
+    fig = sweep_peclet.plot(grid, ["particles.size_ratio", "time.t_end"])
+    assert [c.get_label() for c in fig.axes[0].containers] == ["t_end = 1000.0", "t_end = 2000.0"]
+    plt.close(fig)

@@ -258,3 +258,16 @@ def test_scaled_lengths_round_up_to_the_output_interval_and_refuse_bad_factors()
     for bad in (0, -1.5, float("nan"), float("inf"), True, "2"):
         with pytest.raises(ValueError, match="t_end_factor"):
             scaled_lengths({"a": scene}, bad)
+
+
+def test_series_fields_leave_out_a_run_length_that_follows_the_ratio():
+    from compare.sweep_spec import series_fields
+
+    fields = ["particles.size_ratio", "time.t_end", "contact.mu"]
+    zipped = [{"particles.size_ratio": r, "time.t_end": t, "contact.mu": 0.5} for r, t in ((1.1, 9000), (2.0, 1500))]
+    assert series_fields(zipped, fields, "particles.size_ratio") == ["contact.mu"]
+    grid = [{**r, "time.t_end": t} for r in zipped for t in (1000, 2000)]
+    assert series_fields(grid, fields, "particles.size_ratio") == ["time.t_end", "contact.mu"]
+    # a physical field zipped with the ratio still makes its own series
+    paired = [{"particles.size_ratio": r, "contact.mu": m} for r, m in ((1.5, 0.3), (2.0, 0.5))]
+    assert series_fields(paired, ["particles.size_ratio", "contact.mu"], "particles.size_ratio") == ["contact.mu"]

@@ -2,7 +2,7 @@
 
 x: the first swept field that takes more than one value (numbers on a linear axis, anything
 else, e.g. ``contact.model``, as categories); one series per combination of the other swept
-fields; y: P_s of eq. (7) over the full depth with its 95% interval. Rows that are not steady
+fields (but a run length zipped with x: ``compare.sweep_spec.series_fields``); y: P_s of eq. (7) over the full depth with its 95% interval. Rows that are not steady
 but were fitted (``--fit-unsteady``, or a point some of whose realisations were not steady)
 are drawn hollow; a flow that stopped (``status`` "arrested") is a cross on the x axis; other
 rows without a P_s are left out (the legend counts them).
@@ -17,6 +17,7 @@ import numpy as np
 
 from compare.figures._common import new_figure, save
 from compare.figures.fig6_peclet import saturation
+from compare.sweep_spec import series_fields
 
 NAME = "sweep_peclet"
 
@@ -73,7 +74,7 @@ def plot(rows, fields, *, fits=None, out_dir=None, title=None):
             raise ValueError(f"fields: {f!r} is not a column of every row")
     varying = [f for f in fields if len({repr(r[f]) for r in rows}) > 1]
     x_field = varying[0] if varying else fields[0]
-    others = [f for f in fields if f != x_field]
+    others = series_fields(rows, fields, x_field)
     numeric = all(_is_number(r[x_field]) for r in rows)
     categories = list(dict.fromkeys(repr(r[x_field]) for r in rows))
 
