@@ -575,7 +575,10 @@ class _Progress:
             from tqdm.auto import tqdm
 
             total = sum(s.time.t_end for _, s in self.runs)
-            self.bar = tqdm(total=round(total, 3), unit="t", desc="simulate", file=sys.stderr,
+            # what earlier calls ran is the bar's start, not progress made now: the rate, and the
+            # time left, count from there (a resumed set had shown 1 min left for 30)
+            done = round(self._state()[0], 3)
+            self.bar = tqdm(total=round(total, 3), initial=done, unit="t", desc="simulate", file=sys.stderr,
                             bar_format="{desc}: {percentage:3.0f}%|{bar}| t = {n:.4g}/{total:.4g} "
                                        "[{elapsed}<{remaining}{postfix}]")
             self._update()

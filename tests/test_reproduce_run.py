@@ -302,3 +302,17 @@ def test_progress_counts_a_run_carried_past_its_end(tmp_path, tiny_preset):
                                            "ok": True, "t_end": 0.24, "name": "b"}))
     t, total, n = R._Progress([(str(running), scene), (str(done), scene)], enabled=False)._state()
     assert t == pytest.approx(0.48) and total == pytest.approx(0.48) and n == 1
+
+
+def test_progress_starts_from_what_earlier_calls_ran(tmp_path, tiny_preset, monkeypatch):
+    """A resumed set's bar starts at the time already run (tqdm's ``initial``), so its rate and
+    the time it says is left count only what this call runs."""
+    scene = tiny_preset.scene(2.0)
+    run = tmp_path / "a"
+    (run / "snapshots").mkdir(parents=True)
+    for k in range(9):   # t = 0 ... 0.08 of 0.16
+        (run / "snapshots" / f"{k:06d}.h5").touch()
+    monkeypatch.setattr(R.sys, "stderr", open(os.devnull, "w"))
+    with R._Progress([(str(run), scene)], interval=60) as progress:
+        assert progress.bar.initial == pytest.approx(0.08) and progress.bar.n == pytest.approx(0.08)
+        assert progress.bar.total == pytest.approx(0.16)
