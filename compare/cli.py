@@ -330,10 +330,12 @@ def _run_reproduce(args):
     if args.dry_run:
         preset = get_preset(args.preset)
         scenes = scaled_lengths(preset.scenes(check_realisations(args.realisations)), args.t_end_factor)
+        reached = _reached(scenes, args.out)
         for name, scene in scenes.items():
-            print(name, _cost_text(scene))
+            print(name, _cost_text(scene) + _reached_text(reached[name]))
         print(f"{len(scenes)} runs, preset {preset.name!r}, out {args.out}")
         print(_plan_text(list(scenes.values()), 1, args.workers))
+        print(_left_text(scenes, reached, args.out, args.workers))
         return
     rep = reproduce(args.preset, args.out, scheduler=args.scheduler, workers=args.workers,
                     threads_per_run=args.threads_per_run, fit_unsteady=args.fit_unsteady,
@@ -424,17 +426,49 @@ def _plan_text(scenes, copies, workers):
             f"{workers} worker{'s' if workers != 1 else ''}")
 
 
+def _reached(scenes, out):
+    """``{name: time its run in out has reached}`` (0 where there is none yet)."""
+    from compare.reproduce import run_dirs, time_reached
+
+    return {name: min(time_reached(d, scenes[name])[0], scenes[name].time.t_end)
+            for name, d in run_dirs(scenes, out).items()}
+
+
+def _reached_text(t):
+    return f"; run to t = {t:g} already" if t > 0 else ""
+
+
+def _left_text(scenes, reached, out, workers):
+    """What is left of the plan after the runs ``out`` already holds (resumed, not redone)."""
+    import os
+
+    from compare.sweep import _particle_steps
+
+    if not any(reached.values()):
+        return f"nothing of it in {out} yet"
+    left = sum(_particle_steps(s) * (1 - reached[n] / s.time.t_end) for n, s in scenes.items())
+    core_min = left / PLAN_RATE / 60.0
+    busy = min(workers or os.cpu_count() or 1, max(1, sum(reached[n] < s.time.t_end for n, s in scenes.items())))
+    return (f"left after what {out} holds: {left:.3g} flowing particle-steps, about {core_min:.0f} core-minutes, "
+            f"{core_min / busy:.0f} min on {busy} worker{'s' if busy != 1 else ''} (runs resume from their checkpoints)")
+
+
 def _print_plan(spec, args):
     """``segcal sweep --dry-run``: each run's point and planned cost, then the whole sweep's."""
+    from compare.realisations import realisation_scenes
     from compare.reproduce import scaled_lengths
 
+    out = args.out or spec.out
     scenes = scaled_lengths(spec.scenes(), args.t_end_factor)
+    runs = realisation_scenes(scenes, args.realisations)
+    reached = _reached(runs, out)
     for (name, point), scene in zip(zip(spec.names, spec.points), scenes.values()):
-        print(name, " ".join(f"{k}={v!r}" for k, v in point.items()), _cost_text(scene))
+        done = max(t for run, t in reached.items() if run == name or run.startswith(f"{name}-seed"))
+        print(name, " ".join(f"{k}={v!r}" for k, v in point.items()), _cost_text(scene) + _reached_text(done))
     each = f" x {args.realisations} realisations" if args.realisations > 1 else ""
-    print(f"{len(spec.points)} runs{each} ({spec.mode}), base preset {spec.preset.name!r}, "
-          f"out {args.out or spec.out}")
+    print(f"{len(spec.points)} runs{each} ({spec.mode}), base preset {spec.preset.name!r}, out {out}")
     print(_plan_text(list(scenes.values()), args.realisations, args.workers))
+    print(_left_text(runs, reached, out, args.workers))
 
 
 # --------------------------------------------------------------------------- main

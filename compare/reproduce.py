@@ -37,8 +37,8 @@ import numpy as np
 from compare.fit import HALVES_Z_NOTE, MIN_INTERVAL_BLOCKS
 
 __all__ = ["reproduce", "sweep", "run_task", "analyse_profiles", "analyse_run", "run_end", "needs_longer",
-           "scaled_lengths", "saturation_by", "write_figures", "write_table", "Reproduction", "RunAnalysis",
-           "RESULT_COLUMNS", "EXTRA_COLUMNS", "HALVES_Z_NOTE", "MIN_INTERVAL_BLOCKS"]
+           "run_dirs", "time_reached", "scaled_lengths", "saturation_by", "write_figures", "write_table",
+           "Reproduction", "RunAnalysis", "RESULT_COLUMNS", "EXTRA_COLUMNS", "HALVES_Z_NOTE", "MIN_INTERVAL_BLOCKS"]
 
 #: The columns of results.csv the issue fixes, in order.
 RESULT_COLUMNS = ("size_ratio", "peclet", "peclet_ci_low", "peclet_ci_high", "peclet_dense",
@@ -523,6 +523,31 @@ def _write_json(obj, path):
 
 
 # ----------------------------------------------------------------------------- progress
+def time_reached(run_dir, scene):
+    """(how far the run of ``scene`` in ``run_dir`` has gone, whether it is finished): the end
+    its marker records when it went at least to ``scene``'s ``t_end``, else the time of its
+    last snapshot (0 for no directory). Read from the directory as it is, also while the run
+    goes on."""
+    from compare.sweep import _finished_record
+
+    record = _finished_record(run_dir, scene)   # (a marker of a shorter run does not count)
+    if record is not None:
+        return max(scene.time.t_end, float(record["t_end"])), True
+    try:
+        n = len([p for p in os.listdir(os.path.join(run_dir, "snapshots")) if p.endswith(".h5")])
+    except OSError:
+        n = 0
+    return max(0, n - 1) * scene.time.output_interval, False
+
+
+def run_dirs(scenes, out_dir):
+    """``{name: run directory}`` that :func:`reproduce` and :func:`sweep` run ``scenes`` in
+    under ``out_dir`` (``out_dir/runs/NAME-KEY``)."""
+    from compare.sweep import _named
+
+    return {name: str(Path(out_dir) / RUNS_DIR / dirname) for name, dirname, _ in _named(scenes)}
+
+
 class _Progress:
     """A bar over simulated time of all runs, from their run directories (polled). A run that
     its task carries past its t_end (:func:`_extending_task`) adds what it runs beyond to the
@@ -538,25 +563,12 @@ class _Progress:
 
     def _state(self):
         """(simulated time done, its total so far, runs done)."""
-        from compare.sweep import _finished_record
-
         t_done, total, n_done = 0.0, 0.0, 0
         for run_dir, scene in self.runs:
-            t_end = scene.time.t_end
-            record = _finished_record(run_dir, scene)   # (a marker of a shorter run does not count)
-            if record is not None:
-                reached = max(t_end, float(record["t_end"]))
-                t_done += reached
-                total += reached
-                n_done += 1
-                continue
-            try:
-                n = len([p for p in os.listdir(os.path.join(run_dir, "snapshots")) if p.endswith(".h5")])
-            except OSError:
-                n = 0
-            reached = max(0, n - 1) * scene.time.output_interval
+            reached, finished = time_reached(run_dir, scene)
             t_done += reached
-            total += max(t_end, reached)
+            total += max(scene.time.t_end, reached)
+            n_done += finished
         return t_done, total, n_done
 
     def _loop(self):
@@ -637,10 +649,10 @@ def _run_and_analyse(scenes, preset, out_dir, *, task, scheduler, workers, threa
     its scene, or of ``carried(name, result)``'s (a run its task carried further), as soon as
     it ends, while the workers go on with the others (the runs of a set end one by one, the
     last alone on its worker, with a core to spare)."""
-    from compare.sweep import dem_rate, run_sweep, scene_key
+    from compare.sweep import dem_rate, run_sweep
 
     runs_dir = Path(out_dir) / RUNS_DIR
-    todo = [(str(runs_dir / f"{name}-{scene_key(s)}"), s) for name, s in scenes.items()]
+    todo = [(run_dir, scenes[name]) for name, run_dir in run_dirs(scenes, out_dir).items()]
     analyses, spent = {}, [0.0]
 
     def analyse(r):

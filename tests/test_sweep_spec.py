@@ -225,7 +225,9 @@ def test_t_end_factor_carries_a_finished_sweep_further_in_its_directories(tmp_pa
     again), the table's swept t_end the one run; back at 1 the runs are reused and cut."""
     from distributed import LocalCluster
 
-    from compare.reproduce import sweep
+    from compare import cli
+    from compare.reproduce import scaled_lengths, sweep
+    from compare.sweep import _particle_steps
 
     base = dem.Scene.tiny(1.5, n_small=40, t_end=0.04, time={"output_interval": 0.01, "checkpoint_interval": 0.02})
     tiny = Preset("tiny", base, ratios=(1.5,), steady={"n_blocks": 4, "min_tail": 0.5}, n_blocks=1)
@@ -233,6 +235,13 @@ def test_t_end_factor_carries_a_finished_sweep_further_in_its_directories(tmp_pa
     kw = dict(progress=False, echo=lambda s: None)
     with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
         first = sweep(spec, tmp_path, scheduler=cluster.scheduler_address, **kw)
+        # the dry run of the longer set sees what the directory holds: half of each run is left
+        scenes = scaled_lengths(spec.scenes(), 2)
+        reached = cli._reached(scenes, tmp_path)
+        assert list(reached.values()) == pytest.approx([0.02, 0.03])
+        half = sum(map(_particle_steps, scenes.values())) / 2
+        assert f"left after what {tmp_path} holds: {half:.3g} flowing particle-steps" in cli._left_text(
+            scenes, reached, tmp_path, 1)
         longer = sweep(spec, tmp_path, scheduler=cluster.scheduler_address, t_end_factor=2, **kw)
         again = sweep(spec, tmp_path, scheduler=cluster.scheduler_address, **kw)
     assert [r.run_dir for r in longer.runs] == [r.run_dir for r in first.runs]
