@@ -2,9 +2,10 @@
 
 x: the first swept field that takes more than one value (numbers on a linear axis, anything
 else, e.g. ``contact.model``, as categories); one series per combination of the other swept
-fields (but a run length zipped with x: ``compare.sweep_spec.series_fields``); y: P_s of eq. (7) over the full depth with its 95% interval. Rows that are not steady
-but were fitted (``--fit-unsteady``, or a point some of whose realisations were not steady)
-are drawn hollow; a flow that stopped (``status`` "arrested") is a cross on the x axis; other
+fields (a run length zipped with x is not one of them: ``compare.sweep_spec.series_fields``);
+y: P_s of eq. (7) over the full depth with its 95% interval. Rows that are not steady but
+were fitted (``--fit-unsteady``, or a point some of whose realisations were not steady) are
+drawn hollow; a flow that stopped (``status`` "arrested") is a cross on the x axis; other
 rows without a P_s are left out (the legend counts them).
 """
 
