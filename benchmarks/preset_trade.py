@@ -11,7 +11,8 @@ naming the docs section it comes from):
   end-to-end minutes measured on the 2-core machines (their hosts differ 1.5x step for step).
 
 Prints, preset by preset, P_s over the reference's (the weighted mean of its rows, ratio by
-ratio) with the ratios outside the tolerance marked, and draws it (left: against the size
+ratio; by default the caption's contact law, ``depth18-box20-tc01``'s two seeds carried 1.5x
+further, where P_s stopped rising) with the ratios outside the tolerance marked, and draws it (left: against the size
 ratio; right: the spread over the ratios against the minutes, log scale, the reference's own
 seeds over their mean at its minutes)::
 
@@ -59,8 +60,9 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--peclet", default=os.path.join(DATA, "preset_peclet.csv"), help="P_s table (CSV)")
     ap.add_argument("--minutes", default=os.path.join(DATA, "preset_minutes.csv"), help="minutes table (CSV)")
-    ap.add_argument("--reference", default="depth18-box20-tc01",
-                    help="the preset the others are divided by (default: the caption's contact law, t_c 0.01)")
+    ap.add_argument("--reference", default="depth18-box20-tc01 x1.5",
+                    help="the preset the others are divided by (default: the caption's contact law at t_c 0.01, "
+                         "depth18-box20-tc01's runs carried 1.5x further, two seeds)")
     ap.add_argument("--tolerance", type=float, default=0.10, help="allowed |P_s / reference - 1| (default 0.10)")
     ap.add_argument("--budget", type=float, default=15.0, help="allowed end-to-end minutes (default 15)")
     ap.add_argument("--out", help="write the plot here (PNG; a PDF beside it)")
