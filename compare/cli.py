@@ -280,7 +280,8 @@ def _add_reproduce(sub):
         ),
     )
     p.add_argument("--preset", default="quick", choices=PRESETS,
-                   help="quick (default, half the paper's depth; ~6.5 min on 2 cores), depth14-box20 (14 d_s "
+                   help="quick (default, half the paper's depth; ~6.5 min on 2 cores), depth14 (quick's box 14 d_s "
+                        "deep, ~11.5 min: within 10%% of the caption's contact law at every ratio), depth14-box20 (14 d_s "
                         "deep in a 20 d_s box, ~15.5 min), depth18-box20 (~17.5 d_s deep in it, 1.3-1.7x depth14-box20's "
                         "time), depth18-box20-tc01 (the same at t_c 0.01, the caption's contact law, longer runs: ~1 h), "
                         "paper-depth (the paper's depth in a 10 d_s box, "

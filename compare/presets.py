@@ -12,6 +12,10 @@ ratios each figure shows).
   carried to t = 1500-5000 so that every ratio reaches its steady state, and a run whose P_s
   still creeps through its window carried once 1.5x further (``extend = 1``); the whole
   figure set on a 2-core machine well inside 15 minutes (6-10 min measured, docs/reproduce.md).
+- ``depth14``: quick's chute 14 d_s deep (400 small particles), 6000 at ratio 1.1: ~11.5 min on
+  2 cores, and the one preset measured within 10% of the caption's contact law at every ratio
+  both in the mean of three seeds (0.95-1.03) and in its own seed 0 (0.92-1.08; docs/trade.md,
+  "The caption's law carried once more"): the candidate for ``quick``.
 - ``paper-depth``: quick's chute at the paper's depth (600 small particles, ~22 d_s) with the
   run lengths that depth needs (t = 3000 at ratio 2 to 8000 at 1.1): P_s within a few per
   cent of the paper's at 1.5 and 2.0 (docs/trade.md; its 10 d_s box reads 7-9% above the
@@ -307,6 +311,31 @@ def _paper_depth_box20():
         "on 2 cores"))
 
 
+#: depth14's run lengths: quick's, with 6000 at ratio 1.1 (at 14 d_s quick's 4000 left 1.1 not
+#: steady in the sixth session's seed 0; 6000 with the extension to 9000: steady).
+DEPTH14_T_END = {**QUICK_T_END, 1.1: 6000.0}
+
+
+def _depth14():
+    # quick's chute (10 x 5 d_s box) 14 d_s deep: 400 small particles instead of 270. Measured
+    # against the caption's contact law (depth18-box20-tc01's runs carried 1.5x further, two
+    # seeds within 2.1% at nine ratios; docs/trade.md, "The caption's law carried once more"):
+    # three seeds' means 0.95-1.03 at every ratio (mean 0.99), the nearest of any t_c 0.02
+    # setting measured, because its three offsets nearly cancel (the 10 d_s box reads high,
+    # +8-16% at 1.1, 8-9% at 1.5 and 2.0; 14 d_s reads high against the deep chute, ~6%; the soft
+    # t_c 0.02 reads ~10% low). Single seeds: seed 0 0.92-1.08 at every ratio, seed 2 too
+    # (0.91-1.07), seed 1 0.85 at 1.3. Seed 0 end to end: 11 min 26 s on a 5.7e6 host, all
+    # ten steady (1.1 and 1.5 extended). The candidate for quick (issues 6, 7): not made the
+    # default yet (docs/reproduce.md says what is left).
+    q = _quick()
+    return q.replace(name="depth14", base={"particles": {"n_small": 400}}, t_end_by_ratio=DEPTH14_T_END, summary=(
+        "depth14 (docs/trade.md, 'The caption's law carried once more'): quick's chute (caption law at "
+        "t_c 0.02, dt = t_c/10, mixed start, 10 x 5 d_s box) 14 d_s deep, 400 small particles, quick's "
+        "run lengths but 6000 at ratio 1.1, and its one extension; ~11.5 min on 2 cores; three seeds' "
+        "means within 0.95-1.03 of the caption's contact law (t_c 0.01, runs where P_s stopped rising) "
+        "at every ratio, seed 0 (this preset's) within 0.92-1.08"))
+
+
 def _depth14_box20():
     # quick's chute 14 d_s deep (800 small particles) in a 20 x 5 d_s box, quick's run lengths
     # and extension (docs/trade.md, "P_s against the depth"): P_s stops changing with depth by
@@ -400,7 +429,7 @@ def _paper_as_run():
         snapshot_times=(1.0, 5.0, 60.0), t_end_by_ratio=PAPER_DEPTH_T_END)
 
 
-_FACTORIES = {"quick": _quick, "depth14-box20": _depth14_box20, "depth18-box20": _depth18_box20,
+_FACTORIES = {"quick": _quick, "depth14": _depth14, "depth14-box20": _depth14_box20, "depth18-box20": _depth18_box20,
               "depth18-box20-tc01": _depth18_box20_tc01, "paper-depth": _paper_depth,
               "paper-depth-box20": _paper_depth_box20, "paper": _paper, "paper-as-run": _paper_as_run}
 PRESETS = tuple(_FACTORIES)
@@ -412,7 +441,7 @@ def preset_names() -> tuple:
 
 
 def get_preset(name) -> Preset:
-    """The preset called ``name`` (``quick``, ``depth14-box20``, ``depth18-box20``,
+    """The preset called ``name`` (``quick``, ``depth14``, ``depth14-box20``, ``depth18-box20``,
     ``depth18-box20-tc01``, ``paper-depth``,
     ``paper-depth-box20``, ``paper``, ``paper-as-run``); a Preset is returned as is."""
     if isinstance(name, Preset):

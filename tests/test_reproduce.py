@@ -376,3 +376,20 @@ def test_saturation_by_fits_eq13_per_series():
     assert "P_max" not in out[2] and "need 3" in out[2]["note"]
     assert "mu = 0.3: P_max = 6" in R._describe_saturation(out[0])
     assert R._describe_saturation(out[2]).endswith("need 3")
+
+
+def test_depth14_is_quick_14_d_s_deep_with_a_longer_run_at_1_1():
+    """depth14 (docs/trade.md, "The caption's law carried once more"): quick's chute with 400
+    small particles, quick's lengths but 6000 at 1.1, and its one extension."""
+    q, d = get_preset("quick"), get_preset("depth14")
+    assert d.base.replace(particles={"n_small": 270}) == q.base and d.base.particles.n_small == 400
+    assert d.scene(1.1).time.t_end == 6000.0
+    assert all(d.scene(r).time.t_end == q.scene(r).time.t_end for r in q.ratios if r != 1.1)
+    assert d.extend == q.extend == 1 and not d.provisional
+    # the scenes measured as docs/sweeps/quick_depth14.toml (keys leave t_end out)
+    from compare.sweep import scene_key
+    from compare.sweep_spec import load_spec
+
+    path = pathlib.Path(__file__).parent.parent / "docs" / "sweeps" / "quick_depth14.toml"
+    swept = load_spec(path).scenes()
+    assert [scene_key(s) for s in swept.values()] == [scene_key(s) for s in d.scenes().values()]

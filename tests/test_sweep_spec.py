@@ -280,3 +280,11 @@ def test_series_fields_leave_out_a_run_length_that_follows_the_ratio():
     # a physical field zipped with the ratio still makes its own series
     paired = [{"particles.size_ratio": r, "contact.mu": m} for r, m in ((1.5, 0.3), (2.0, 0.5))]
     assert series_fields(paired, ["particles.size_ratio", "contact.mu"], "particles.size_ratio") == ["contact.mu"]
+
+
+@pytest.mark.parametrize("command", ["solve", "render", "profiles", "fit", "run", "export", "reproduce", "sweep"])
+def test_every_command_s_help_prints(command, capsys):
+    """argparse formats help with %: a bare % in a help text breaks --help (it did, once)."""
+    with pytest.raises(SystemExit) as done:
+        main([command, "--help"])
+    assert done.value.code == 0 and command in capsys.readouterr().out
