@@ -302,6 +302,9 @@ def test_progress_counts_a_run_carried_past_its_end(tmp_path, tiny_preset):
                                            "ok": True, "t_end": 0.24, "name": "b"}))
     t, total, n = R._Progress([(str(running), scene), (str(done), scene)], enabled=False)._state()
     assert t == pytest.approx(0.48) and total == pytest.approx(0.48) and n == 1
+    # a bar over them starts full, not past its total (which tqdm cannot format)
+    with R._Progress([(str(running), scene), (str(done), scene)], interval=60) as progress:
+        assert progress.bar.n == pytest.approx(0.48) and progress.bar.total == pytest.approx(0.48)
 
 
 def test_progress_starts_from_what_earlier_calls_ran(tmp_path, tiny_preset, monkeypatch):
