@@ -12,13 +12,13 @@ naming the docs section it comes from):
 
 Prints, preset by preset, P_s over the reference's (the weighted mean of its rows, ratio by
 ratio; by default the caption's contact law, ``depth18-box20-tc01``'s two seeds carried 1.5x
-further, where P_s stopped rising) with the ratios outside the tolerance marked, and draws it (left: against the size
-ratio; right: the spread over the ratios against the minutes, log scale, the reference's own
-seeds over their mean at its minutes)::
+further, where P_s stopped rising) with the ratios outside the tolerance marked, and draws it
+(left: against the size ratio; right: the spread over the ratios against the minutes, log
+scale, the reference's own seeds over their mean at its minutes)::
 
     python benchmarks/preset_trade.py --out docs/img/preset_trade.png
 
-Results: docs/trade.md, "The presets against the caption's law".
+Results: docs/trade.md, "The caption's law carried once more; the presets against it".
 """
 
 from __future__ import annotations
@@ -105,10 +105,9 @@ def main(argv=None):
 def _plot(a, q, summary, table, means, minutes):
     import matplotlib.pyplot as plt
     import numpy as np
+    from matplotlib.ticker import FixedLocator, NullFormatter, NullLocator, ScalarFormatter
 
     from compare.figures._common import save   # Agg; PNG and PDF at the figures' resolution
-
-    from matplotlib.ticker import FixedLocator, NullFormatter, NullLocator, ScalarFormatter
 
     fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4.2), sharey=True)
     for ax in (left, right):
