@@ -14,7 +14,7 @@ ratios each figure shows).
   figure set on a 2-core machine well inside 15 minutes (6-10 min measured, docs/reproduce.md).
 - ``depth14``: quick's chute 14 d_s deep (400 small particles), 6000 at ratio 1.1: ~11.5 min on
   2 cores, and the one preset measured within 10% of the caption's contact law at every ratio
-  both in the mean of three seeds (0.95-1.03) and in its own seed 0 (0.92-1.08; docs/trade.md,
+  both in the mean of three seeds (0.96-1.03) and in its own seed 0 (0.92-1.08; docs/trade.md,
   "The caption's law carried once more"): the candidate for ``quick``.
 - ``paper-depth``: quick's chute at the paper's depth (600 small particles, ~22 d_s) with the
   run lengths that depth needs (t = 3000 at ratio 2 to 8000 at 1.1): P_s within a few per
@@ -320,7 +320,7 @@ def _depth14():
     # quick's chute (10 x 5 d_s box) 14 d_s deep: 400 small particles instead of 270. Measured
     # against the caption's contact law (depth18-box20-tc01's runs carried 1.5x further, two
     # seeds within 2.1% at nine ratios; docs/trade.md, "The caption's law carried once more"):
-    # three seeds' means 0.95-1.03 at every ratio (mean 0.99), the nearest of any t_c 0.02
+    # three seeds' means 0.96-1.03 at every ratio (mean 1.00), the nearest of any t_c 0.02
     # setting measured, because its three offsets nearly cancel (the 10 d_s box reads high,
     # +8-16% at 1.1, 8-9% at 1.5 and 2.0; 14 d_s reads high against the deep chute, ~6%; the soft
     # t_c 0.02 reads ~10% low). Single seeds: seed 0 0.92-1.08 at every ratio, seed 2 too
@@ -332,7 +332,7 @@ def _depth14():
         "depth14 (docs/trade.md, 'The caption's law carried once more'): quick's chute (caption law at "
         "t_c 0.02, dt = t_c/10, mixed start, 10 x 5 d_s box) 14 d_s deep, 400 small particles, quick's "
         "run lengths but 6000 at ratio 1.1, and its one extension; ~11.5 min on 2 cores; three seeds' "
-        "means within 0.95-1.03 of the caption's contact law (t_c 0.01, runs where P_s stopped rising) "
+        "means within 0.96-1.03 of the caption's contact law (t_c 0.01, runs where P_s stopped rising) "
         "at every ratio, seed 0 (this preset's) within 0.92-1.08"))
 
 
