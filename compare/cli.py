@@ -464,7 +464,7 @@ def _print_plan(spec, args):
     runs = realisation_scenes(scenes, args.realisations)
     reached = _reached(runs, out)
     for (name, point), scene in zip(zip(spec.names, spec.points), scenes.values()):
-        done = max(t for run, t in reached.items() if run == name or run.startswith(f"{name}-seed"))
+        done = max(reached[run] for run in realisation_scenes({name: scene}, args.realisations))
         print(name, " ".join(f"{k}={v!r}" for k, v in point.items()), _cost_text(scene) + _reached_text(done))
     each = f" x {args.realisations} realisations" if args.realisations > 1 else ""
     print(f"{len(spec.points)} runs{each} ({spec.mode}), base preset {spec.preset.name!r}, out {out}")

@@ -587,10 +587,9 @@ class _Progress:
             from tqdm.auto import tqdm
 
             # what earlier calls ran is the bar's start, not progress made now: the rate, and the
-            # time left, count from there (a resumed set had shown 1 min left for 30); runs an
-            # earlier call carried past their t_end count in the total (tqdm fails on n > total)
+            # time left, count from there (a resumed set had shown 1 min left for 30); the total
+            # counts runs an earlier call carried past their t_end (tqdm fails on n > total)
             done, total, _ = self._state()
-            total = max(total, sum(s.time.t_end for _, s in self.runs))
             self.bar = tqdm(total=round(total, 3), initial=round(done, 3), unit="t", desc="simulate",
                             file=sys.stderr,
                             bar_format="{desc}: {percentage:3.0f}%|{bar}| t = {n:.4g}/{total:.4g} "
