@@ -11,7 +11,8 @@ One core, one Numba thread (``NUMBA_NUM_THREADS=1``); results go to ``runs/extre
     python benchmarks/extremes.py state NAME       # mean velocity, energy, heights over time
     python benchmarks/extremes.py list             # the scenes
 
-Every scene is the ``quick`` preset's (docs/reproduce.md) with the changes listed in SCENES.
+Every scene is the ``depth10`` preset's (named ``quick`` until 2026-12-24, when these were
+measured; docs/reproduce.md) with the changes listed in SCENES.
 """
 
 from __future__ import annotations
@@ -31,13 +32,13 @@ OUT = os.path.join(ROOT, "runs", "extremes")
 
 
 def _scene(name):
-    """The quick preset's scene with the changes of ``SCENES[name]``."""
+    """The depth10 preset's scene (quick's until 2026-12-24) with the changes of ``SCENES[name]``."""
     from compare.presets import get_preset
 
     ratio, changes = SCENES[name]
     changes = dict(changes)
     changes["particles"] = {**changes.get("particles", {}), "size_ratio": float(ratio)}
-    return get_preset("quick").base.replace(**changes)   # one replace: validated together
+    return get_preset("depth10").base.replace(**changes)   # one replace: validated together
 
 
 # name: (size ratio, Scene.replace keywords). The quick box is 10 x 5 d_s, 270 small particles
@@ -237,10 +238,10 @@ def dt_scan(args):
 
 
 def _scene_dt_base():
-    """The dt scan's chute: the quick preset's scene at ratio 1.5 (270 small + 80 large)."""
+    """The dt scan's chute: the depth10 preset's scene at ratio 1.5 (270 small + 80 large)."""
     from compare.presets import get_preset
 
-    return get_preset("quick").scene(1.5)
+    return get_preset("depth10").scene(1.5)
 
 
 # ----------------------------------------------------------------------------- runs
@@ -273,7 +274,7 @@ def fit(args):
     from compare.presets import get_preset
     from compare.reproduce import analyse_profiles
 
-    preset = get_preset("quick")
+    preset = get_preset("depth10")
     run_dir = os.path.join(OUT, args.name)
     ds = dem.profiles(run_dir, width=preset.width, dz=preset.dz)
     an = analyse_profiles(ds, preset, name=args.name, fit_unsteady=True)
@@ -328,7 +329,7 @@ def null(args):
     from compare.fit import fit_peclet
     from compare.presets import get_preset
 
-    preset = get_preset("quick")
+    preset = get_preset("depth10")
     run_dir = os.path.join(OUT, args.name)
     with open(os.path.join(OUT, f"{args.name}.fit.json")) as f:
         rec = json.load(f)

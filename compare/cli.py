@@ -280,8 +280,9 @@ def _add_reproduce(sub):
         ),
     )
     p.add_argument("--preset", default="quick", choices=PRESETS,
-                   help="quick (default, half the paper's depth; ~6.5 min on 2 cores), depth14 (quick's box 14 d_s "
-                        "deep, ~11.5 min: within 10%% of the caption's contact law at every ratio), depth14-box20 (14 d_s "
+                   help="quick (default: a 10 x 5 d_s box 14 d_s deep, ~12 min on 2 cores, within 10%% of the "
+                        "caption's contact law at every ratio), depth10 (quick until 2026-12-24: the same box 10 d_s "
+                        "deep, ~7 min, P_s up to 1.3x the caption's law's), depth14-box20 (14 d_s "
                         "deep in a 20 d_s box, ~15.5 min), depth18-box20 (~17.5 d_s deep in it, 1.3-1.7x depth14-box20's "
                         "time), depth18-box20-tc01 (the same at t_c 0.01, the caption's contact law, longer runs: ~1 h), "
                         "paper-depth (the paper's depth in a 10 d_s box, "
@@ -303,7 +304,7 @@ def _add_reproduce(sub):
                    help="up to N times, carry runs that are not steady, whose window's halves still "
                         "differ, or whose P_s interval rests on fewer than 3 independent blocks, 1.5x "
                         "further from their checkpoints and analyse again (default: the preset's, 1 for "
-                        "quick and the depth*-box20 presets, 0 for the others)")
+                        "quick, depth10 and the depth*-box20 presets, 0 for the others)")
     p.add_argument("--t-end-factor", type=float, default=1.0, metavar="F",
                    help="every run F times as long as the preset says (rounded up to its output interval): "
                         "run again with the same --out, a finished set's runs continue from their "
@@ -369,7 +370,7 @@ def _add_sweep(sub):
     p.add_argument("--threads-per-run", type=int, default=None, help="Numba threads per run")
     p.add_argument("--fit-unsteady", action="store_true", help="fit runs that are not steady (flagged)")
     p.add_argument("--extend", type=int, default=None, metavar="N",
-                   help="as segcal reproduce's (default: the base preset's, 1 for quick)")
+                   help="as segcal reproduce's (default: the base preset's, 1 for quick and depth10)")
     p.add_argument("--realisations", type=int, default=1, metavar="N",
                    help="runs per point (seeds seed .. seed+N-1), combined into its row; runs.csv each run")
     p.add_argument("--t-end-factor", type=float, default=1.0, metavar="F",

@@ -6,17 +6,17 @@ analysis (coarse-graining width, steady-state test, averaging window, interval b
 ratios each figure shows).
 
 - ``quick`` (the default, the README's main job): a small, short, softer version of the
-  paper's chute (its caption's contact law at t_c 0.02, a 10 x 5 d_s box, half its depth,
-  dt = t_c/10), chosen by issue 7's trade study (docs/trade.md), with run lengths
-  (``QUICK_T_END``: t = 1000 at ratios 1.7-2.0 to 4000 at 1.1) measured on two realisations
-  carried to t = 1500-5000 so that every ratio reaches its steady state, and a run whose P_s
-  still creeps through its window carried once 1.5x further (``extend = 1``); the whole
-  figure set on a 2-core machine well inside 15 minutes (6-10 min measured, docs/reproduce.md).
-- ``depth14``: quick's chute 14 d_s deep (400 small particles), 6000 at ratio 1.1: ~11.5 min on
-  2 cores, and the one preset measured within 10% of the caption's contact law at every ratio
-  both in the mean of three seeds (0.96-1.03) and in its own seed 0 (0.92-1.08; docs/trade.md,
-  "The caption's law carried once more"): the candidate for ``quick``.
-- ``paper-depth``: quick's chute at the paper's depth (600 small particles, ~22 d_s) with the
+  paper's chute (its caption's contact law at t_c 0.02, dt = t_c/10, a 10 x 5 d_s box 14 d_s
+  deep: 400 small particles, the paper ~22 d_s), with run lengths (``QUICK_T_END``: t = 1000 at
+  ratios 1.7-2.0 to 6000 at 1.1) at which every ratio reaches its steady state, and a run whose
+  P_s still creeps through its window carried once 1.5x further (``extend = 1``): the whole
+  figure set in ~12 minutes on 2 cores, every P_s within 0.92-1.08 of the caption's contact law
+  (the stand-in for ``paper``: docs/trade.md, "The caption's law carried once more"; timings in
+  docs/reproduce.md). Measured as ``depth14`` before it became ``quick`` on 2026-12-24.
+- ``depth10``: ``quick`` until 2026-12-24 (every measurement in the docs named quick and dated
+  before then is of it): quick's box 10 d_s deep (270 small particles), 4000 at ratio 1.1;
+  6-10 min on 2 cores, P_s 1.02-1.32 of the caption's law (a half-depth flow segregates more).
+- ``paper-depth``: depth10's chute at the paper's depth (600 small particles, ~22 d_s) with the
   run lengths that depth needs (t = 3000 at ratio 2 to 8000 at 1.1): P_s within a few per
   cent of the paper's at 1.5 and 2.0 (docs/trade.md; its 10 d_s box reads 7-9% above the
   paper's 83.3 d_s box there, 8-16% at 1.1), 34 minutes end to end on 2 cores
@@ -25,8 +25,8 @@ ratios each figure shows).
   minutes end to end on 2 cores, all ten ratios steady, P_s within 3-7% of the paper's 83.3 d_s
   box at 1.1, 1.5 and 2.0 (where that box was run) and ~6% below ``paper-depth``'s
   (docs/reproduce.md).
-- ``depth14-box20``, ``depth18-box20``: quick's chute 14 and ~17.5 d_s deep in a 20 x 5 d_s
-  box with quick's run lengths: 15.5 min on 2 cores and P_s 0.99-1.15 of ``paper-depth-box20``
+- ``depth14-box20``, ``depth18-box20``: depth10's chute 14 and ~17.5 d_s deep in a 20 x 5 d_s
+  box with depth10's run lengths: 15.5 min on 2 cores and P_s 0.99-1.15 of ``paper-depth-box20``
   (three seeds' means), and 1.3-1.7x that time with 0.92-1.07 (three seeds; docs/trade.md).
 - ``depth18-box20-tc01``: ``depth18-box20`` at t_c 0.01, the caption's contact law stiff
   enough (0.005 reads the same at ratio 1.5), with longer runs (``TC01_T_END``): about an hour
@@ -37,13 +37,12 @@ ratios each figure shows).
 - ``paper-as-run``: the paper's chute with the contact law its authors' driver ran
   (k_n = 29 N/m, gamma = 1.17e-3 kg/s, mu 0.8), see DESIGN.md.
 
-``quick``'s values come from issue 7's trade study (docs/trade.md), whose reference is a
+``depth10``'s values come from issue 7's trade study (docs/trade.md), whose reference is a
 reduced chute (this scene at dt = t_c/50, four realisations), not the literal ``paper``
 preset. Measured since: at the paper's depth and run long enough (t = 2500), the same chute
 gives P_s 27% lower at ratio 2 (7.07 against 9.70) and 11% lower at 1.5, close to the
-paper's own values, so quick's P_s are those of a half-depth flow: with its measured run
-lengths 9-56% above ``paper-depth-box20``'s (docs/reproduce.md); ``paper-depth`` and
-``paper-depth-box20`` are the settings that match the paper, at ~5x and ~10x quick's cost.
+paper's own values, so depth10's P_s are those of a half-depth flow: with its measured run
+lengths 9-56% above ``paper-depth-box20``'s (docs/reproduce.md); hence ``quick`` at 14 d_s.
 Every preset but ``paper``, ``paper-as-run`` and ``depth18-box20-tc01`` runs the caption's
 law at t_c 0.02, not its 0.005: measured since in ``depth18-box20``'s chute (two seeds a
 point), t_c 0.005 and 0.01 give P_s ~20% higher at ratio 1.5 (+6% and -3% at 2.0) and softer
@@ -210,16 +209,16 @@ def run_name(size_ratio: float) -> str:
 
 
 # ----------------------------------------------------------------------------- the presets
-#: quick's run lengths by size ratio (t_end; time.t_end = 1000 at the other ratios), measured
-#: on two realisations of its chute carried to t = 1500-5000 (docs/trade.md, "quick's run
-#: lengths"): at each ratio both runs are steady by these lengths and their P_s within 8%
+#: depth10's run lengths by size ratio (t_end; time.t_end = 1000 at the other ratios), measured
+#: (as quick's, when depth10 was quick) on two realisations of its chute carried to
+#: t = 1500-5000 (docs/trade.md, "quick's run lengths"): at each ratio both runs are steady by these lengths and their P_s within 8%
 #: of the longest cut's. The earlier 500 (1000 at 1.1, 1.2) left 1.1-1.3 and sometimes 1.4,
 #: 1.5 not steady, and read 6% low on average (up to 15%) at 1.7-2.0, where the steady test
 #: passed at 500 on what looks like a creep.
-QUICK_T_END = {1.1: 4000.0, 1.2: 2500.0, 1.3: 2000.0, 1.4: 2000.0, 1.5: 1500.0, 1.6: 1500.0}
+DEPTH10_T_END = {1.1: 4000.0, 1.2: 2500.0, 1.3: 2000.0, 1.4: 2000.0, 1.5: 1500.0, 1.6: 1500.0}
 
 
-def _quick():
+def _depth10():
     import dem
 
     # Chosen from issue 7's trade study (docs/trade.md): the study's reduced base -- the
@@ -230,7 +229,7 @@ def _quick():
     # within 10% of the reference (four realisations of the base) at ratios 1.1, 1.5, 2.0
     # (-5%, +4%, -4%; -6%, +5%, -5% over the seven runs made since), compared at equal run
     # lengths. Single realisations of the base differ by 8-32% (sd), so 10% is at the level of
-    # the run-to-run spread. Run lengths: QUICK_T_END.
+    # the run-to-run spread. Run lengths: DEPTH10_T_END.
     base = dem.Scene.paper(
         2.0,
         particles={"n_small": 270, "phi0": 0.5},
@@ -243,14 +242,14 @@ def _quick():
         numerics={"skin": 0.3},
         start={"kind": "mixed", "solid_fraction": 0.2},
     )
-    return Preset("quick", base, provisional=False, summary=(
-        "quick (issue 7's trade study, docs/trade.md): the paper's caption contact law (r_c 0.6, "
+    return Preset("depth10", base, provisional=False, summary=(
+        "depth10 (quick until 2026-12-24; issue 7's trade study, docs/trade.md): the paper's caption contact law (r_c 0.6, "
         "mu 0.5) at t_c 0.02 with dt = t_c/10, 10 x 5 d_s box, 270 small particles (about half "
         "the paper's depth), mixed start, t = 1000 (ratios 1.7-2.0) to 4000 (1.1); its reference is "
         "this reduced chute at dt = t_c/50, not the literal paper preset. Its P_s are those of a "
         "half-depth flow: 9-56% above the paper's depth (docs/reproduce.md; --preset paper-depth "
         "or paper-depth-box20 for that, ~34 or ~67 min)"),
-        t_end_by_ratio=QUICK_T_END,
+        t_end_by_ratio=DEPTH10_T_END,
         snapshot_times=(5.0, 50.0, 500.0),
         # one extension of the runs whose window's halves still differ (or not steady): at
         # these lengths 4 of 30 runs (three seeds) creep, and one extension settles them
@@ -272,21 +271,21 @@ PAPER_DEPTH_T_END = {1.1: 8000.0, 1.2: 7000.0, 1.3: 6000.0, 1.4: 4000.0, 1.5: 40
 
 
 def _paper_depth():
-    # quick's chute at the paper's depth (600 small in 10 x 5 d_s, ~22 d_s deep) with the run
+    # depth10's chute at the paper's depth (600 small in 10 x 5 d_s, ~22 d_s deep) with the run
     # lengths the long runs measured (PAPER_DEPTH_T_END; docs/trade.md): at 1.5 and 2.0 its
     # P_s (dt = t_c/10, skin 0.3, three seeds: 6.63, 7.20) are within 1-2% of the chute at t_c/50
     # and 1-3% of the paper's eq. (13); 34 min end to end on 2 cores (1.9e10 particle-steps at
     # 4.5-6e6/s a run two at a time, engine 2026.12.12-4; about 50 min with the engine before).
-    # Skin 0.5 d_s instead of quick's 0.3 (the widest the 5 d_s box allows at ratio 2): chosen
+    # Skin 0.5 d_s instead of depth10's 0.3 (the widest the 5 d_s box allows at ratio 2): chosen
     # when the list was rebuilt every 9-20 steps (0.5 was 2-21% faster); with the shear-frame
     # rebuild test of engine 2026.12.12-4 the skin matters little (0.2-0.5 within the noise,
     # docs/dem.md). Kept so the preset's scenes, and their run keys, stay the same. Only the
     # list changes.
-    q = _quick()
+    q = _depth10()
     base = q.base.replace(particles={"n_small": 600}, numerics={"skin": 0.5},
                           time={"t_end": 3000.0, "output_interval": 5.0, "checkpoint_interval": 250.0})
     return Preset("paper-depth", base, summary=(
-        "paper-depth (docs/trade.md): quick's chute (caption law at t_c 0.02, dt = t_c/10, 10 x 5 "
+        "paper-depth (docs/trade.md): depth10's chute (caption law at t_c 0.02, dt = t_c/10, 10 x 5 "
         "d_s, mixed start; list skin 0.5) at the paper's depth, 600 small particles (~22 d_s), run lengths "
         "t = 3000 (ratio 2) to 8000 (1.1)"),
         t_end_by_ratio=PAPER_DEPTH_T_END, snapshot_times=(5.0, 50.0, 1000.0), provisional=False)
@@ -311,33 +310,33 @@ def _paper_depth_box20():
         "on 2 cores"))
 
 
-#: depth14's run lengths: quick's, with 6000 at ratio 1.1 (at 14 d_s quick's 4000 left 1.1 not
+#: quick's run lengths: depth10's, with 6000 at ratio 1.1 (at 14 d_s depth10's 4000 left 1.1 not
 #: steady in the sixth session's seed 0; 6000 with the extension to 9000: steady).
-DEPTH14_T_END = {**QUICK_T_END, 1.1: 6000.0}
+QUICK_T_END = {**DEPTH10_T_END, 1.1: 6000.0}
 
 
-def _depth14():
-    # quick's chute (10 x 5 d_s box) 14 d_s deep: 400 small particles instead of 270. Measured
-    # against the caption's contact law (depth18-box20-tc01's runs carried 1.5x further, two
+def _quick():
+    # depth10's chute (10 x 5 d_s box, caption law at t_c 0.02, dt = t_c/10) 14 d_s deep: 400
+    # small particles instead of 270 (measured as the preset ``depth14`` until 2026-12-24).
+    # Against the caption's contact law (depth18-box20-tc01's runs carried 1.5x further, two
     # seeds within 2.1% at nine ratios; docs/trade.md, "The caption's law carried once more"):
     # three seeds' means 0.96-1.03 at every ratio (mean 1.00), the nearest of any t_c 0.02
     # setting measured, because its three offsets nearly cancel (the 10 d_s box reads high,
     # +8-16% at 1.1, 8-9% at 1.5 and 2.0; 14 d_s reads high against the deep chute, ~6%; the soft
-    # t_c 0.02 reads ~10% low). Single seeds: seed 0 0.92-1.08 at every ratio, seed 2 too
-    # (0.91-1.07), seed 1 0.85 at 1.3. Seed 0 end to end: 11 min 26 s on a 5.7e6 host, all
-    # ten steady (1.1 and 1.5 extended). The candidate for quick (issues 6, 7): not made the
-    # default yet (docs/reproduce.md says what is left).
-    q = _quick()
-    return q.replace(name="depth14", base={"particles": {"n_small": 400}}, t_end_by_ratio=DEPTH14_T_END, summary=(
-        "depth14 (docs/trade.md, 'The caption's law carried once more'): quick's chute (caption law at "
-        "t_c 0.02, dt = t_c/10, mixed start, 10 x 5 d_s box) 14 d_s deep, 400 small particles, quick's "
-        "run lengths but 6000 at ratio 1.1, and its one extension; ~11.5 min on 2 cores; three seeds' "
-        "means within 0.96-1.03 of the caption's contact law (t_c 0.01, runs where P_s stopped rising) "
-        "at every ratio, seed 0 (this preset's) within 0.92-1.08"))
+    # t_c 0.02 reads ~10% low). Single seeds: seed 0 (this preset's) 0.92-1.08 at every ratio,
+    # seed 2 too (0.91-1.07), seed 1 0.85 at 1.3. Seed 0 end to end: 11 min 26 s on a 5.7e6
+    # host, all ten steady (1.1 and 1.5 extended); docs/reproduce.md for the timings since.
+    return _depth10().replace(name="quick", base={"particles": {"n_small": 400}}, t_end_by_ratio=QUICK_T_END, summary=(
+        "quick (docs/trade.md, 'The caption's law carried once more'): the paper's caption contact law "
+        "(r_c 0.6, mu 0.5) at t_c 0.02 with dt = t_c/10, a 10 x 5 d_s box 14 d_s deep (400 small "
+        "particles; the paper: 83.3 x 5, ~22 d_s), mixed start, t = 1000 (ratios 1.7-2.0) to 6000 (1.1) "
+        "and one extension of a creeping run; ~12 min on 2 cores; P_s within 0.92-1.08 of the "
+        "caption's contact law at t_c 0.01 (depth18-box20-tc01 carried on) at every ratio, three "
+        "seeds' means 0.96-1.03"))
 
 
 def _depth14_box20():
-    # quick's chute 14 d_s deep (800 small particles) in a 20 x 5 d_s box, quick's run lengths
+    # depth10's chute 14 d_s deep (800 small particles) in a 20 x 5 d_s box, depth10's run lengths
     # and extension (docs/trade.md, "P_s against the depth"): P_s stops changing with depth by
     # ~14 d_s (400 and 500 small in the 10 d_s box within 4% of 600 at ratios 1.5 and 2.0),
     # and the 20 d_s box takes away most of the 10 d_s box's offset from the paper's box.
@@ -346,16 +345,16 @@ def _depth14_box20():
     # the means 0.99-1.13 of paper-depth-box20, 0.90-1.05 of the paper's eq. (13); eq. (13)
     # P_max 7.61, k 4.42. Against two seeds of paper-depth-box20: 0.98-1.09 at 1.1-1.9, 1.14 at
     # 2.0 (docs/trade.md: 14 d_s reads ~10% high towards 2.0). Outputs every 5 instead of
-    # quick's 2.5 (as paper-depth): the output interval leaves the trajectory as it is, and
+    # depth10's 2.5 (as paper-depth): the output interval leaves the trajectory as it is, and
     # the same two seeds' profiles taken every 5
     # give P_s within -1.4% to +0.8% of every 2.5's (rms 0.4%), intervals as wide, at half the
     # snapshots to write and coarse-grain (docs/trade.md, "Output interval on the 14 d_s
     # chute"; seed 0 again end to end: 24 min 24 s on a host 1.54x slower step for step). A
     # third seed (25 min 19 s on that host, 1.9 extended): the three seeds' means 0.99-1.15 of
     # paper-depth-box20, above 1.10 at 1.4, 1.9, 2.0 (docs/trade.md).
-    p = _resized(_quick(), "depth14-box20", n_small=800, length=20.0, summary=(
-        "depth14-box20 (docs/trade.md, 'P_s against the depth'): quick's chute (caption law at t_c "
-        "0.02, dt = t_c/10, mixed start) 14 d_s deep in a 20 x 5 d_s box, 800 small particles, quick's "
+    p = _resized(_depth10(), "depth14-box20", n_small=800, length=20.0, summary=(
+        "depth14-box20 (docs/trade.md, 'P_s against the depth'): depth10's chute (caption law at t_c "
+        "0.02, dt = t_c/10, mixed start) 14 d_s deep in a 20 x 5 d_s box, 800 small particles, depth10's "
         "run lengths t = 1000 (ratios 1.7-2.0) to 4000 (1.1) and its one extension, outputs every 5; "
         "15.5 min on 2 cores (24-25 min on a host 1.5x slower), P_s within 0.99-1.15 of paper-depth-box20 "
         "(three seeds' means)"))
@@ -369,20 +368,20 @@ def _depth18_box20():
     # depth"): the means 0.92-1.07 of paper-depth-box20's two seeds at every ratio, eq. (13)
     # P_max 6.89, 6.82, 7.08 against its 6.99; one set scatters ~5% about that (seed 0
     # 0.91-1.08, seed 1 0.88-1.11, seed 2 0.90-1.04). The deeper flow segregates more slowly:
-    # at quick's run lengths 4, 6 and 0 of the ten runs were carried once 1.5x further, up to
+    # at depth10's run lengths 4, 6 and 0 of the ten runs were carried once 1.5x further, up to
     # 1.7x depth14-box20's particle-steps: 32 min 40 s end to end on a host where
-    # depth14-box20 took 24 min 24 s. Lengths left at quick's so the extension decides.
+    # depth14-box20 took 24 min 24 s. Lengths left at depth10's so the extension decides.
     return _resized(_depth14_box20(), "depth18-box20", n_small=1000, length=20.0, summary=(
         "depth18-box20 (docs/trade.md, 'P_s against the depth'): depth14-box20's chute (caption law "
         "at t_c 0.02, dt = t_c/10, mixed start, 20 x 5 d_s box) ~17.5 d_s deep, 1000 small particles, "
-        "quick's run lengths t = 1000 (ratios 1.7-2.0) to 4000 (1.1) and its one extension, outputs "
+        "depth10's run lengths t = 1000 (ratios 1.7-2.0) to 4000 (1.1) and its one extension, outputs "
         "every 5; three seeds' mean within 0.92-1.07 of paper-depth-box20 at every ratio, ~1.3-1.7x "
         "depth14-box20's time"))
 
 
-#: depth18-box20-tc01's run lengths: quick's (``QUICK_T_END``) with the extensions its first two
+#: depth18-box20-tc01's run lengths: depth10's (``DEPTH10_T_END``) with the extensions its first two
 #: seeds took, then carried 1.5x further (docs/trade.md, "The caption's law at every ratio"): at
-#: quick's lengths all twenty runs at t_c 0.01 still had their window's second half above the
+#: depth10's lengths all twenty runs at t_c 0.01 still had their window's second half above the
 #: first (halves z mean -1.6), and 1.5x further P_s rose 5.6% on average (seed 0).
 TC01_T_END = {1.1: 9000.0, 1.2: 3750.0, 1.3: 3000.0, 1.4: 3000.0, 1.5: 3375.0, 1.6: 3375.0,
               1.7: 2250.0, 1.8: 1500.0, 1.9: 1500.0, 2.0: 1500.0}
@@ -393,7 +392,7 @@ def _depth18_box20_tc01():
     # steps a time unit): the stand-in for the caption's law that a 2-core machine runs in
     # about an hour. In this chute t_c 0.005 and 0.01 agree at ratio 1.5 (7.34, 7.45) and both
     # read ~20% above 0.02 (docs/trade.md, "Contact stiffness at ~17.5 d_s"); measured at all
-    # ten ratios with two seeds (docs/trade.md, "The caption's law at every ratio"), at quick's
+    # ten ratios with two seeds (docs/trade.md, "The caption's law at every ratio"), at depth10's
     # lengths and then at these (TC01_T_END), where the stiffer, slower flow is nearer its
     # steady state.
     p = _depth18_box20()
@@ -429,7 +428,7 @@ def _paper_as_run():
         snapshot_times=(1.0, 5.0, 60.0), t_end_by_ratio=PAPER_DEPTH_T_END)
 
 
-_FACTORIES = {"quick": _quick, "depth14": _depth14, "depth14-box20": _depth14_box20, "depth18-box20": _depth18_box20,
+_FACTORIES = {"quick": _quick, "depth10": _depth10, "depth14-box20": _depth14_box20, "depth18-box20": _depth18_box20,
               "depth18-box20-tc01": _depth18_box20_tc01, "paper-depth": _paper_depth,
               "paper-depth-box20": _paper_depth_box20, "paper": _paper, "paper-as-run": _paper_as_run}
 PRESETS = tuple(_FACTORIES)
@@ -441,7 +440,7 @@ def preset_names() -> tuple:
 
 
 def get_preset(name) -> Preset:
-    """The preset called ``name`` (``quick``, ``depth14``, ``depth14-box20``, ``depth18-box20``,
+    """The preset called ``name`` (``quick``, ``depth10``, ``depth14-box20``, ``depth18-box20``,
     ``depth18-box20-tc01``, ``paper-depth``,
     ``paper-depth-box20``, ``paper``, ``paper-as-run``); a Preset is returned as is."""
     if isinstance(name, Preset):

@@ -2,10 +2,11 @@
 
 One run's P_s interval (:func:`compare.fit_profiles`: time blocks of its steady window) says
 how well that run's time average is known. It does not say how far another realisation of the
-same scene (another seed: another random base and start) would land: on quick's chute three
-seeds at each of the ten ratios scatter 2.3 times more than their intervals allow (reduced
-chi^2 5.1 over 21 degrees of freedom; the two halves of one run's window agree as the
-intervals say: docs/reproduce.md, "Realisations"). :func:`combine_realisations` therefore
+same scene (another seed: another random base and start) would land: on depth10's chute
+(quick's until 2026-12-24) three seeds at each of the ten ratios scatter 2.3 times more than
+their intervals allow (reduced chi^2 5.1 over 21 degrees of freedom; the two halves of one
+run's window agree as the intervals say: docs/reproduce.md, "Realisations").
+:func:`combine_realisations` therefore
 
 - averages the steady, fitted realisations of each ratio (unweighted: the scatter between
   realisations is common to them, not proportional to their own errors);

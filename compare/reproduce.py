@@ -881,9 +881,9 @@ def reproduce(preset="quick", out="reproduce", *, scheduler=None, workers=None, 
     extend : int, optional
         Up to this many times, carry the runs that :func:`needs_longer` (not steady, or
         their window's halves still differ) :data:`EXTEND_FACTOR` times further, continued
-        from their checkpoints, and analyse again (default: the preset's ``extend``, 1 for
-        quick, 0 for the others; 0: the preset's lengths only). results.json records each
-        extended run's lengths under ``extended``.
+        from their checkpoints, and analyse again (default: the preset's ``extend``: 1 for
+        quick, depth10 and the depth*-box20 presets, 0 for the others; 0: the preset's
+        lengths only). results.json records each extended run's lengths under ``extended``.
     t_end_factor : float
         Every run this many times as long as the preset says (:func:`scaled_lengths`): a
         finished set in ``out`` is continued from its checkpoints (results.json
@@ -964,7 +964,7 @@ def _report(rep, echo):
         echo(f"reproduce: eq. (13) {sat.get('note', 'not fitted')}")
     if rep.rows and not any("n_runs" in r for r in rep.rows):   # not combined over seeds
         echo("reproduce: one realisation a ratio: each P_s interval is that of the run's time average; "
-             "another seed can land further off (quick's, ~2x at its lengths: docs/reproduce.md, "
+             "another seed can land further off (depth10's, ~2x at its lengths: docs/reproduce.md, "
              "\"Realisations\"; --realisations N measures it)")
     bad = [r["run"] for r in rep.rows if r["status"] != "ok"]
     if bad:

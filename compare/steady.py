@@ -328,7 +328,7 @@ def steady_state(t, series, *, n_blocks=8, alpha=0.05, min_tail=0.25, noise_tail
         gap 0.82, 1.52, 2.13, 3.26, 3.96 d_s at P_s = 1, 1.9, 2.8, 5, 7.35), so a drift of
         10 % of the gap is a bias of roughly 10-15 % in P_s at small ratios (more where
         P_s saturates, where P_s is weakly determined anyway). A weakly segregating run
-        (ratio 1.1, gap ~1.5 d_s in the quick box) is held to ~0.15 d_s; the paper-depth
+        (ratio 1.1, gap ~1.5 d_s in the depth10 box) is held to ~0.15 d_s; the paper-depth
         ratio-2 run (gap 9.2 d_s) to ~0.9 d_s, above its stationary wander (+-0.15 d_s over a
         few hundred time units).
     min_tolerance : float

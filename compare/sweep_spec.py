@@ -2,7 +2,7 @@
 
 A sweep file::
 
-    preset = "quick"          # base preset: quick | paper-depth | paper-depth-box20 | paper | paper-as-run (default quick)
+    preset = "quick"          # base preset: quick | depth10 | paper-depth | ... | paper-as-run (default quick)
     mode = "grid"             # grid: every combination; zip: the i-th values together
     out = "sweep-mu"          # output directory (default: sweep-<file stem>)
 

@@ -195,9 +195,9 @@ def test_results_table_and_json(tmp_path, analyses):
 
 
 def test_presets():
-    q = get_preset("quick")
+    q = get_preset("depth10")   # quick until 2026-12-24: the base the depth presets derive from
     assert not q.provisional and q.ratios == (1.1, 1.2, 1.3, 1.4, 1.5, 1.6, 1.7, 1.8, 1.9, 2.0)
-    # issue 7 choice (docs/trade.md): the caption law at t_c 0.02, dt = t_c/10, runs long enough to be steady
+    # issue 7's first choice (docs/trade.md): the caption law at t_c 0.02, dt = t_c/10, runs long enough to be steady
     assert q.base.contact.r_c == 0.6 and q.base.contact.mu == 0.5 and q.base.contact.t_c == 0.02
     assert q.base.time.dt_over_tc == 0.1
     assert q.scene(1.1).time.t_end == 4000.0 and q.scene(2.0).time.t_end == 1000.0
@@ -210,7 +210,7 @@ def test_presets():
         assert p.base.box.length == pytest.approx(83.333, abs=0.01) and p.base.particles.n_small == 5000
     assert get_preset("paper").base.contact.t_c == 0.005
     assert get_preset("paper_as_run").base.contact.mu == 0.8
-    # the paper's depth in quick's chute, with the long runs' lengths (docs/trade.md)
+    # the paper's depth in depth10's chute, with the long runs' lengths (docs/trade.md)
     deep = get_preset("paper-depth")
     assert not deep.provisional and deep.base.particles.n_small == 600 and deep.base.box == q.base.box
     assert deep.base.contact == q.base.contact and deep.base.time.dt_over_tc == 0.1
@@ -222,10 +222,10 @@ def test_presets():
     assert box20.base.box.length == 20.0 and box20.base.box.width == deep.base.box.width
     assert box20.base.particles.n_small == 2 * deep.base.particles.n_small
     assert box20.base.replace(box={"length": 10.0}, particles={"n_small": 600}) == deep.base
-    # quick's chute 14 d_s deep in the 20 d_s box, quick's run lengths and extension (docs/trade.md)
+    # depth10's chute 14 d_s deep in the 20 d_s box, depth10's run lengths and extension (docs/trade.md)
     d14 = get_preset("depth14-box20")
     assert d14.base.replace(box={"length": 10.0}, particles={"n_small": 270}, time={"output_interval": 2.5}) == q.base
-    assert d14.base.time.output_interval == 5.0   # half quick's snapshots (docs/trade.md)
+    assert d14.base.time.output_interval == 5.0   # half depth10's snapshots (docs/trade.md)
     assert d14.t_end_by_ratio == q.t_end_by_ratio and d14.extend == 1 and not d14.provisional
     # the same chute ~17.5 d_s deep (1000 small), where 14 d_s reads high towards 2.0 (docs/trade.md)
     d18 = get_preset("depth18-box20")
@@ -237,14 +237,14 @@ def test_presets():
     assert stiff.base.replace(contact={"t_c": 0.02}) == d18.base and stiff.base.contact.t_c == 0.01
     assert stiff.base.contact.k_n == pytest.approx(4.0 * d18.base.contact.k_n)
     assert stiff.base.dt == pytest.approx(d18.base.dt / 2.0)
-    # its lengths: at least 1.5x quick's at every ratio (the stiffer flow creeps longer)
+    # its lengths: at least 1.5x depth10's at every ratio (the stiffer flow creeps longer)
     assert all(stiff.scene(r).time.t_end >= 1.5 * q.scene(r).time.t_end for r in stiff.ratios)
     assert stiff.extend == 1 and not stiff.provisional
     from compare.sweep import scene_key
     from compare.sweep_spec import load_spec
     swept = load_spec((pathlib.Path(__file__).parent.parent / "docs" / "sweeps" / "depth18_tc01.toml").read_text()).scenes()
     assert sorted(swept.values(), key=scene_key) == sorted(stiff.scenes().values(), key=scene_key)
-    # the runs measured first at quick's lengths (depth18-box20 at t_c 0.01) are the same runs
+    # the runs measured first at depth10's lengths (depth18-box20 at t_c 0.01) are the same runs
     first = {scene_key(d18.scene(r).replace(contact={"t_c": 0.01})) for r in d18.ratios}
     assert first == {scene_key(s) for s in swept.values()}
     from compare.cli import PRESETS as CLI_PRESETS
@@ -253,8 +253,8 @@ def test_presets():
         get_preset("fast")
     with pytest.raises(ValueError, match="particles.size_ratio"):
         Preset("bad", q.base, ratios=(5.0,))
-    # quick extends its creeping runs once by default; the long presets do not
-    assert q.extend == 1 and all(get_preset(n).extend == 0 for n in ("paper-depth", "paper-depth-box20", "paper"))
+    # quick and depth10 extend their creeping runs once by default; the long presets do not
+    assert q.extend == get_preset("quick").extend == 1 and all(get_preset(n).extend == 0 for n in ("paper-depth", "paper-depth-box20", "paper"))
     with pytest.raises(ValueError, match="preset.extend"):
         q.replace(extend=-1)
     assert json.dumps(R._jsonable(q.to_dict()))
@@ -378,14 +378,21 @@ def test_saturation_by_fits_eq13_per_series():
     assert R._describe_saturation(out[2]).endswith("need 3")
 
 
-def test_depth14_is_quick_14_d_s_deep_with_a_longer_run_at_1_1():
-    """depth14 (docs/trade.md, "The caption's law carried once more"): quick's chute with 400
-    small particles, quick's lengths but 6000 at 1.1, and its one extension."""
-    q, d = get_preset("quick"), get_preset("depth14")
+def test_quick_is_depth10_14_d_s_deep_with_a_longer_run_at_1_1():
+    """quick (docs/trade.md, "The caption's law carried once more"; measured as depth14):
+    depth10's chute with 400 small particles, depth10's lengths but 6000 at 1.1, its one
+    extension, and the default of segcal reproduce and segcal sweep."""
+    q, d = get_preset("depth10"), get_preset("quick")
     assert d.base.replace(particles={"n_small": 270}) == q.base and d.base.particles.n_small == 400
     assert d.scene(1.1).time.t_end == 6000.0
     assert all(d.scene(r).time.t_end == q.scene(r).time.t_end for r in q.ratios if r != 1.1)
     assert d.extend == q.extend == 1 and not d.provisional
+    assert d.width == q.width and d.steady == q.steady and d.n_blocks == q.n_blocks
+    import inspect
+
+    from compare.sweep_spec import parse_spec
+    assert inspect.signature(R.reproduce).parameters["preset"].default == "quick"
+    assert parse_spec({"sweep": {"size_ratio": [1.5]}}).preset.name == "quick"
     # the scenes measured as docs/sweeps/quick_depth14.toml (keys leave t_end out)
     from compare.sweep import scene_key
     from compare.sweep_spec import load_spec
