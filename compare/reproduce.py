@@ -964,8 +964,8 @@ def _report(rep, echo):
         echo(f"reproduce: eq. (13) {sat.get('note', 'not fitted')}")
     if rep.rows and not any("n_runs" in r for r in rep.rows):   # not combined over seeds
         echo("reproduce: one realisation a ratio: each P_s interval is that of the run's time average; "
-             "another seed can land further off (depth10's, ~2x at its lengths: docs/reproduce.md, "
-             "\"Realisations\"; --realisations N measures it)")
+             "another seed can land further off (~2-2.4x on quick's and depth10's chutes at their lengths: "
+             "docs/reproduce.md, \"Realisations\"; docs/trade.md; --realisations N measures it)")
     bad = [r["run"] for r in rep.rows if r["status"] != "ok"]
     if bad:
         echo(f"reproduce: {len(bad)} run(s) not steady or failed (flagged in results.csv): {', '.join(bad)}")
