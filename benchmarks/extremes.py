@@ -11,8 +11,9 @@ One core, one Numba thread (``NUMBA_NUM_THREADS=1``); results go to ``runs/extre
     python benchmarks/extremes.py state NAME       # mean velocity, energy, heights over time
     python benchmarks/extremes.py list             # the scenes
 
-Every scene is the ``depth10`` preset's (named ``quick`` until 2026-12-24, when these were
-measured; docs/reproduce.md) with the changes listed in SCENES.
+Every scene is :func:`extremes_base` (the ``quick`` preset as it was when these were measured,
+on 2026-12-12 before issue 7 changed it: the authors' as-run contact law, dt = t_c/25) with the
+changes listed in SCENES.
 """
 
 from __future__ import annotations
@@ -31,14 +32,26 @@ os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 OUT = os.path.join(ROOT, "runs", "extremes")
 
 
-def _scene(name):
-    """The depth10 preset's scene (quick's until 2026-12-24) with the changes of ``SCENES[name]``."""
-    from compare.presets import get_preset
+def extremes_base(size_ratio=2.0):
+    """The scene docs/extremes.md was measured on: the ``quick`` preset of 2026-12-12 before
+    issue 7 (benchmarks/dem_trade.py's ``OLD_QUICK``): the as-run law (t_c 0.0287, r_c 0.38,
+    mu 0.8), dt = t_c/25, a 10 x 5 d_s box with 270 small particles, mixed start, t = 400.
+    Written out here so that the presets' later changes do not move it (from 12-12 to 12-24 this
+    script followed ``get_preset("quick")`` and ran the caption's law at dt = t_c/10)."""
+    import dem
 
+    return dem.Scene.paper_as_run(
+        size_ratio, particles={"n_small": 270, "phi0": 0.5}, box={"length": 10.0, "width": 5.0, "inclination": 25.0},
+        time={"dt_over_tc": 0.04, "t_end": 400.0, "output_interval": 4.0, "checkpoint_interval": 50.0},
+        start={"kind": "mixed", "solid_fraction": 0.2})
+
+
+def _scene(name):
+    """:func:`extremes_base` with the changes of ``SCENES[name]``."""
     ratio, changes = SCENES[name]
     changes = dict(changes)
     changes["particles"] = {**changes.get("particles", {}), "size_ratio": float(ratio)}
-    return get_preset("depth10").base.replace(**changes)   # one replace: validated together
+    return extremes_base().replace(**changes)   # one replace: validated together
 
 
 # name: (size ratio, Scene.replace keywords). The quick box is 10 x 5 d_s, 270 small particles
@@ -238,10 +251,8 @@ def dt_scan(args):
 
 
 def _scene_dt_base():
-    """The dt scan's chute: the depth10 preset's scene at ratio 1.5 (270 small + 80 large)."""
-    from compare.presets import get_preset
-
-    return get_preset("depth10").scene(1.5)
+    """The dt scan's chute: :func:`extremes_base` at ratio 1.5 (270 small + 80 large)."""
+    return extremes_base(1.5)
 
 
 # ----------------------------------------------------------------------------- runs
@@ -274,7 +285,7 @@ def fit(args):
     from compare.presets import get_preset
     from compare.reproduce import analyse_profiles
 
-    preset = get_preset("depth10")
+    preset = get_preset("quick")   # its analysis (width, steady test, blocks): every preset's
     run_dir = os.path.join(OUT, args.name)
     ds = dem.profiles(run_dir, width=preset.width, dz=preset.dz)
     an = analyse_profiles(ds, preset, name=args.name, fit_unsteady=True)
@@ -329,7 +340,7 @@ def null(args):
     from compare.fit import fit_peclet
     from compare.presets import get_preset
 
-    preset = get_preset("depth10")
+    preset = get_preset("quick")   # its analysis (width, steady test, blocks): every preset's
     run_dir = os.path.join(OUT, args.name)
     with open(os.path.join(OUT, f"{args.name}.fit.json")) as f:
         rec = json.load(f)

@@ -147,3 +147,20 @@ def test_phi0_extremes_fit(phi0, peclet):
     assert fit.phi0 == pytest.approx(phi0, abs=0.01)
     assert fit.ci95[0] <= peclet <= fit.ci95[1]
     assert fit.peclet == pytest.approx(peclet, rel=0.05)
+
+
+# ----------------------------------------------------------------------------- the driver's scenes
+def test_extremes_driver_runs_the_documented_scene(load_benchmark):
+    """benchmarks/extremes.py's scenes are the one docs/extremes.md was measured on (the quick
+    preset of 2026-12-12 before issue 7: the as-run law, dt = t_c/25, 10 x 5 d_s, 270 small,
+    t = 400), written out, not taken from a preset that has changed since."""
+    ex = load_benchmark("extremes")
+    law = dem.Scene.paper_as_run(2.0).contact
+    for name in ex.SCENES:
+        s = ex._scene(name)
+        assert s.contact.t_c == law.t_c and s.contact.model == "friction"
+        assert s.time.dt_over_tc == 0.04 and s.time.t_end in (100.0, 400.0) and s.start.kind == "mixed"
+    base = ex._scene("ratio1")
+    assert (base.contact.r_c, base.contact.mu) == (law.r_c, 0.8)
+    assert (base.particles.n_small, base.box.length, base.box.width, base.time.output_interval) == (270, 10.0, 5.0, 4.0)
+    assert ex._scene_dt_base().particles.size_ratio == 1.5 and ex._scene_dt_base().contact == law
