@@ -125,10 +125,10 @@ def _base_paper():
         Setting("window", "250", analysis={"window_length": 250.0}, dem=False),
         Setting("window", "500", analysis={"window_length": 500.0}, dem=False),
         Setting("window", "1000", analysis={"window_length": 1000.0}, dem=False),
-        # the quick preset as it was (depth10 since 2026-12-24; four realisations), against this reference: issue 6's
-        # "every P_s within 10% of the paper preset's"; ratio 1.1 to t = 1000 as `segcal
-        # reproduce` runs it (Preset.t_end_by_ratio; fixed here explicitly: these settings
-        # were written before sweeps applied it)
+        # the quick preset as it was (depth10 since 2026-12-24; four realisations), against this
+        # reference: issue 6's "every P_s within 10% of the paper preset's"; ratio 1.1 to
+        # t = 1000 as `segcal reproduce` ran it (Preset.t_end_by_ratio; fixed here explicitly:
+        # these settings were written before sweeps applied it)
         *(Setting("quick", f"seed{k}", {"seed": k} if k else {}, ratios=(1.5, 2.0), preset="depth10")
           for k in range(4)),
         *(Setting("quick", f"seed{k}-1.1", {"time.t_end": 1000.0, **({"seed": k} if k else {})}, ratios=(1.1,),

@@ -211,10 +211,10 @@ def run_name(size_ratio: float) -> str:
 # ----------------------------------------------------------------------------- the presets
 #: depth10's run lengths by size ratio (t_end; time.t_end = 1000 at the other ratios), measured
 #: (as quick's, when depth10 was quick) on two realisations of its chute carried to
-#: t = 1500-5000 (docs/trade.md, "quick's run lengths"): at each ratio both runs are steady by these lengths and their P_s within 8%
-#: of the longest cut's. The earlier 500 (1000 at 1.1, 1.2) left 1.1-1.3 and sometimes 1.4,
-#: 1.5 not steady, and read 6% low on average (up to 15%) at 1.7-2.0, where the steady test
-#: passed at 500 on what looks like a creep.
+#: t = 1500-5000 (docs/trade.md, "quick's run lengths"): at each ratio both runs are steady by
+#: these lengths and their P_s within 8% of the longest cut's. The earlier 500 (1000 at 1.1,
+#: 1.2) left 1.1-1.3 and sometimes 1.4, 1.5 not steady, and read 6% low on average (up to 15%)
+#: at 1.7-2.0, where the steady test passed at 500 on what looks like a creep.
 DEPTH10_T_END = {1.1: 4000.0, 1.2: 2500.0, 1.3: 2000.0, 1.4: 2000.0, 1.5: 1500.0, 1.6: 1500.0}
 
 
@@ -243,8 +243,8 @@ def _depth10():
         start={"kind": "mixed", "solid_fraction": 0.2},
     )
     return Preset("depth10", base, provisional=False, summary=(
-        "depth10 (quick until 2026-12-24; issue 7's trade study, docs/trade.md): the paper's caption contact law (r_c 0.6, "
-        "mu 0.5) at t_c 0.02 with dt = t_c/10, 10 x 5 d_s box, 270 small particles (about half "
+        "depth10 (quick until 2026-12-24; issue 7's trade study, docs/trade.md): the paper's caption "
+        "contact law (r_c 0.6, mu 0.5) at t_c 0.02 with dt = t_c/10, 10 x 5 d_s box, 270 small particles (about half "
         "the paper's depth), mixed start, t = 1000 (ratios 1.7-2.0) to 4000 (1.1); its reference is "
         "this reduced chute at dt = t_c/50, not the literal paper preset. Its P_s are those of a "
         "half-depth flow: 9-56% above the paper's depth (docs/reproduce.md; --preset paper-depth "
@@ -324,9 +324,11 @@ def _quick():
     # setting measured, because its three offsets nearly cancel (the 10 d_s box reads high,
     # +8-16% at 1.1, 8-9% at 1.5 and 2.0; 14 d_s reads high against the deep chute, ~6%; the soft
     # t_c 0.02 reads ~10% low). Single seeds: seed 0 (this preset's) 0.92-1.08 at every ratio,
-    # seed 2 too (0.91-1.07), seed 1 0.85 at 1.3. Seed 0 end to end: 11 min 26 s on a 5.7e6
-    # host, all ten steady (1.1 and 1.5 extended); docs/reproduce.md for the timings since.
-    return _depth10().replace(name="quick", base={"particles": {"n_small": 400}}, t_end_by_ratio=QUICK_T_END, summary=(
+    # seed 2 too (0.91-1.07), seed 1 0.85 at 1.3; the three combined at these lengths 0.98-1.03
+    # (seed 2's 1.1 run not steady by 9000). Seed 0 end to end: 11 min 26 s on a 5.7e6 host
+    # (13 min 29 s from an empty Numba cache), all ten steady (1.1 and 1.5 extended).
+    q = _depth10()
+    return q.replace(name="quick", base={"particles": {"n_small": 400}}, t_end_by_ratio=QUICK_T_END, summary=(
         "quick (docs/trade.md, 'The caption's law carried once more'): the paper's caption contact law "
         "(r_c 0.6, mu 0.5) at t_c 0.02 with dt = t_c/10, a 10 x 5 d_s box 14 d_s deep (400 small "
         "particles; the paper: 83.3 x 5, ~22 d_s), mixed start, t = 1000 (ratios 1.7-2.0) to 6000 (1.1) "
