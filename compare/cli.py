@@ -334,7 +334,7 @@ def _run_reproduce(args):
         scenes = scaled_lengths(preset.scenes(check_realisations(args.realisations)), args.t_end_factor)
         reached = _reached(scenes, args.out)
         for name, scene in scenes.items():
-            print(name, _cost_text(scene) + _reached_text(reached[name]))
+            print(name, _cost_text(scene) + _reached_text(reached[name], scene.time.t_end))
         print(f"{len(scenes)} runs, preset {preset.name!r}, out {args.out}")
         print(_plan_text(list(scenes.values()), 1, args.workers))
         print(_left_text(scenes, reached, args.out, args.workers))
@@ -429,14 +429,15 @@ def _plan_text(scenes, copies, workers):
 
 
 def _reached(scenes, out):
-    """``{name: time its run in out has reached}`` (0 where there is none yet)."""
+    """``{name: time its run in out has reached}`` (0 where there is none yet; may pass t_end)."""
     from compare.reproduce import run_dirs, time_reached
 
-    return {name: min(time_reached(d, scenes[name])[0], scenes[name].time.t_end)
-            for name, d in run_dirs(scenes, out).items()}
+    return {name: time_reached(d, scenes[name])[0] for name, d in run_dirs(scenes, out).items()}
 
 
-def _reached_text(t):
+def _reached_text(t, t_end):
+    if t > t_end:   # carried further before (an extension, a longer --t-end-factor): reused, cut
+        return f"; run to t = {t:g} already, past its {t_end:g} (reused, analysed to {t_end:g})"
     return f"; run to t = {t:g} already" if t > 0 else ""
 
 
@@ -448,7 +449,8 @@ def _left_text(scenes, reached, out, workers):
 
     if not any(reached.values()):
         return f"nothing of it in {out} yet"
-    left = sum(_particle_steps(s) * (1 - reached[n] / s.time.t_end) for n, s in scenes.items())
+    left = sum(_particle_steps(s) * (1 - min(reached[n], s.time.t_end) / s.time.t_end)   # past t_end: none left
+               for n, s in scenes.items())
     core_min = left / PLAN_RATE / 60.0
     busy = min(workers or os.cpu_count() or 1, max(1, sum(reached[n] < s.time.t_end for n, s in scenes.items())))
     return (f"left after what {out} holds: {left:.3g} flowing particle-steps, about {core_min:.0f} core-minutes, "
@@ -466,7 +468,8 @@ def _print_plan(spec, args):
     reached = _reached(runs, out)
     for (name, point), scene in zip(zip(spec.names, spec.points), scenes.values()):
         done = max(reached[run] for run in realisation_scenes({name: scene}, args.realisations))
-        print(name, " ".join(f"{k}={v!r}" for k, v in point.items()), _cost_text(scene) + _reached_text(done))
+        print(name, " ".join(f"{k}={v!r}" for k, v in point.items()),
+              _cost_text(scene) + _reached_text(done, scene.time.t_end))
     each = f" x {args.realisations} realisations" if args.realisations > 1 else ""
     print(f"{len(spec.points)} runs{each} ({spec.mode}), base preset {spec.preset.name!r}, out {out}")
     print(_plan_text(list(scenes.values()), args.realisations, args.workers))

@@ -243,6 +243,12 @@ def test_t_end_factor_carries_a_finished_sweep_further_in_its_directories(tmp_pa
         assert f"left after what {tmp_path} holds: {half:.3g} flowing particle-steps" in cli._left_text(
             scenes, reached, tmp_path, 1)
         longer = sweep(spec, tmp_path, scheduler=cluster.scheduler_address, t_end_factor=2, **kw)
+        # back at the preset's lengths the dry run says the runs are past them, and nothing is left
+        past = cli._reached(spec.scenes(), tmp_path)
+        assert list(past.values()) == pytest.approx([0.04, 0.06])
+        assert cli._reached_text(past["p000_t_end0.02_mu0.3"], 0.02) == (
+            "; run to t = 0.04 already, past its 0.02 (reused, analysed to 0.02)")
+        assert "holds: 0 flowing particle-steps" in cli._left_text(spec.scenes(), past, tmp_path, 1)
         again = sweep(spec, tmp_path, scheduler=cluster.scheduler_address, **kw)
     assert [r.run_dir for r in longer.runs] == [r.run_dir for r in first.runs]
     assert not any(r.reused for r in longer.runs) and all(r.reused for r in again.runs)
