@@ -434,6 +434,8 @@ _FACTORIES = {"quick": _quick, "depth10": _depth10, "depth14-box20": _depth14_bo
               "depth18-box20-tc01": _depth18_box20_tc01, "paper-depth": _paper_depth,
               "paper-depth-box20": _paper_depth_box20, "paper": _paper, "paper-as-run": _paper_as_run}
 PRESETS = tuple(_FACTORIES)
+#: Old preset names and the names of the same presets now (a sweep file that names one is told).
+RENAMED = {"depth14": "quick"}
 
 
 def preset_names() -> tuple:
@@ -448,6 +450,9 @@ def get_preset(name) -> Preset:
     if isinstance(name, Preset):
         return name
     key = str(name).replace("_", "-")
+    if key in RENAMED:
+        raise ValueError(f"preset = {name!r}: renamed {RENAMED[key]!r} on 2026-12-24 (the same scenes "
+                         f"and run keys: its run directories are reused)")
     if key not in _FACTORIES:
         raise ValueError(f"preset = {name!r}: must be one of {', '.join(map(repr, PRESETS))}")
     return _FACTORIES[key]()

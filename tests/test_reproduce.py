@@ -251,6 +251,8 @@ def test_presets():
     assert CLI_PRESETS == preset_names()   # the command's choices are the presets
     with pytest.raises(ValueError, match="preset = 'fast'"):
         get_preset("fast")
+    with pytest.raises(ValueError, match="preset = 'depth14': renamed 'quick' on 2026-12-24"):
+        get_preset("depth14")
     with pytest.raises(ValueError, match="particles.size_ratio"):
         Preset("bad", q.base, ratios=(5.0,))
     # quick and depth10 extend their creeping runs once by default; the long presets do not
