@@ -413,7 +413,7 @@ def write_figures(analyses, preset, out_dir, *, run_dirs=None, saturation=None, 
         for r in ratios:
             for t in preset.snapshot_times:
                 image, drawn = render_run(dirs[r], t, window_size=(w, h), title=None)   # no in-panel time:
-                images[(r, float(f"{drawn:.4g}"))] = image  # columns say the time actually drawn
+                images[(r, float(f"{drawn:.4g}"))] = image  # the column titles say the time drawn
         return fig2_snapshots.plot(images, out_dir=out_dir)
 
     with_bounds = {r: a for r, a in analyses.items() if a.bounds is not None and a.profiles is not None

@@ -2,6 +2,7 @@
 refused with a message naming the field, the value and the allowed range."""
 
 import os
+from unittest import mock
 
 import numpy as np
 import pytest
@@ -156,15 +157,9 @@ def test_extremes_driver_runs_the_documented_scene(load_benchmark):
     """benchmarks/extremes.py's scenes are the one docs/extremes.md was measured on (the quick
     preset of 2026-12-12 before issue 7: the as-run law, dt = t_c/25, 10 x 5 d_s, 270 small,
     t = 400), written out, not taken from a preset that has changed since."""
-    saved = {k: os.environ.get(k) for k in ("NUMBA_NUM_THREADS", "NUMBA_CACHE_DIR")}
-    try:
+    # the script sets NUMBA_NUM_THREADS for itself: leaked, it breaks later tests' Numba compiles
+    with mock.patch.dict(os.environ):
         ex = load_benchmark("extremes")
-    finally:   # the script sets these for itself: leaking NUMBA_NUM_THREADS breaks later tests' Numba
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
     law = dem.Scene.paper_as_run(2.0).contact
     for name in ex.SCENES:
         s = ex._scene(name)

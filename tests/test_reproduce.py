@@ -256,7 +256,8 @@ def test_presets():
     with pytest.raises(ValueError, match="particles.size_ratio"):
         Preset("bad", q.base, ratios=(5.0,))
     # quick and depth10 extend their creeping runs once by default; the long presets do not
-    assert q.extend == get_preset("quick").extend == 1 and all(get_preset(n).extend == 0 for n in ("paper-depth", "paper-depth-box20", "paper"))
+    assert q.extend == get_preset("quick").extend == 1
+    assert all(get_preset(n).extend == 0 for n in ("paper-depth", "paper-depth-box20", "paper"))
     with pytest.raises(ValueError, match="preset.extend"):
         q.replace(extend=-1)
     assert json.dumps(R._jsonable(q.to_dict()))
