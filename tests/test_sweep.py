@@ -91,7 +91,7 @@ def test_existing_scheduler_and_a_custom_task(tmp_path, scenes):
     from distributed import LocalCluster
 
     with LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
-                      dashboard_address=None) as cluster:
+                      dashboard_address=":0") as cluster:
         results = run_sweep(scenes, tmp_path, task=_light_task, scheduler=cluster.scheduler_address,
                             threads_per_run=3, progress=False)
     assert results[0].ok and results[0].value == {"ratio": 1.5, "threads": 3}
@@ -168,7 +168,7 @@ def test_a_longer_run_continues_the_shorter_and_a_shorter_one_reuses_it(tmp_path
 
     short = scenes["a"]
     long = short.replace(time={"t_end": 2 * short.time.t_end})
-    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=":0") as cluster:
         def run(scene):
             (r,) = run_sweep({"a": scene}, tmp_path / "sweep", scheduler=cluster.scheduler_address,
                              threads_per_run=1, progress=False)
@@ -213,7 +213,7 @@ def test_a_run_left_alone_keeps_the_sweeps_thread_count(tmp_path, scenes):
     b = tmp_path / f"b-{scene_key(scenes['b'])}"
     b.mkdir()
     sweep._write_marker(str(b), scenes["b"], RunResult("b", str(b), True, value={"t": 1.0}))
-    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=":0") as cluster:
         a, reused = run_sweep(scenes, tmp_path, task=_light_task, scheduler=cluster.scheduler_address,
                               progress=False)
     cores = os.cpu_count() or 1
@@ -249,7 +249,7 @@ def test_on_result_hears_of_each_run_while_the_others_go_on(tmp_path, scenes):
         if r.name == "first":
             _first_seen.set()
 
-    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=":0") as cluster:
         results = run_sweep(todo, tmp_path, task=_waiting_task, scheduler=cluster.scheduler_address,
                             progress=False, on_result=on_result)
     # "second" ran after on_result had heard of "first": it was called as "first" ended

@@ -144,7 +144,7 @@ def test_tiny_sweep_end_to_end(tmp_path):
     base = dem.Scene.tiny(1.5, n_small=40, t_end=0.04, time={"output_interval": 0.01, "checkpoint_interval": 0.04})
     tiny = Preset("tiny", base, ratios=(1.5,), steady={"n_blocks": 4, "min_tail": 0.5}, n_blocks=1)
     spec = parse_spec({"sweep": {"contact": {"mu": [0.3, 0.5]}}, "scene": {"seed": 3}}, preset=tiny)
-    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=":0") as cluster:
         rep = sweep(spec, tmp_path, scheduler=cluster.scheduler_address, progress=False, echo=lambda s: None)
     table = pd.read_csv(tmp_path / "results.csv")
     assert list(table.columns[:3]) == ["contact.mu", "size_ratio", "peclet"]
@@ -166,7 +166,7 @@ def test_tiny_sweep_with_realisations_combines_each_point(tmp_path):
     base = dem.Scene.tiny(1.5, n_small=40, t_end=0.04, time={"output_interval": 0.01, "checkpoint_interval": 0.04})
     tiny = Preset("tiny", base, ratios=(1.5,), steady={"n_blocks": 4, "min_tail": 0.5}, n_blocks=1)
     spec = parse_spec({"sweep": {"contact": {"mu": [0.3, 0.5]}}, "scene": {"seed": 3}}, preset=tiny)
-    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=":0") as cluster:
         rep = sweep(spec, tmp_path, scheduler=cluster.scheduler_address, progress=False, echo=lambda s: None,
                     realisations=2, fit_unsteady=True)
     runs = pd.read_csv(tmp_path / "runs.csv")
@@ -233,7 +233,7 @@ def test_t_end_factor_carries_a_finished_sweep_further_in_its_directories(tmp_pa
     tiny = Preset("tiny", base, ratios=(1.5,), steady={"n_blocks": 4, "min_tail": 0.5}, n_blocks=1)
     spec = parse_spec({"mode": "zip", "sweep": {"time.t_end": [0.02, 0.03], "contact.mu": [0.3, 0.5]}}, preset=tiny)
     kw = dict(progress=False, echo=lambda s: None)
-    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=":0") as cluster:
         first = sweep(spec, tmp_path, scheduler=cluster.scheduler_address, **kw)
         # the dry run of the longer set sees what the directory holds: half of each run is left
         scenes = scaled_lengths(spec.scenes(), 2)
