@@ -46,6 +46,19 @@ def extremes_base(size_ratio=2.0):
         start={"kind": "mixed", "solid_fraction": 0.2})
 
 
+def extremes_analysis():
+    """The analysis docs/extremes.md's fits used: the ``quick`` preset's of 2026-12-12 (the
+    Preset defaults then and now: width 0.5, dz 0.1, kappa 0.01, 5 interval blocks, the
+    steady test over 8 blocks with a tail of at least a quarter), written out for the reason
+    :func:`extremes_base` is."""
+    import dataclasses
+
+    from compare.presets import get_preset
+
+    return dataclasses.replace(get_preset("quick"), width=0.5, dz=0.1, kappa=0.01, n_blocks=5,
+                               steady={"n_blocks": 8, "min_tail": 0.25})
+
+
 def _scene(name):
     """:func:`extremes_base` with the changes of ``SCENES[name]``."""
     ratio, changes = SCENES[name]
@@ -282,10 +295,9 @@ def fit(args):
 
     import dem
     from compare.fit import fit_profiles
-    from compare.presets import get_preset
     from compare.reproduce import analyse_profiles
 
-    preset = get_preset("quick")   # its analysis (width, steady test, blocks): every preset's
+    preset = extremes_analysis()
     run_dir = os.path.join(OUT, args.name)
     ds = dem.profiles(run_dir, width=preset.width, dz=preset.dz)
     an = analyse_profiles(ds, preset, name=args.name, fit_unsteady=True)
@@ -338,9 +350,8 @@ def null(args):
     import dem
     from compare.bounds import scale
     from compare.fit import fit_peclet
-    from compare.presets import get_preset
 
-    preset = get_preset("quick")   # its analysis (width, steady test, blocks): every preset's
+    preset = extremes_analysis()
     run_dir = os.path.join(OUT, args.name)
     with open(os.path.join(OUT, f"{args.name}.fit.json")) as f:
         rec = json.load(f)
