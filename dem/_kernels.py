@@ -969,22 +969,22 @@ def _finish_one(rot, i, fx, fy, fz, tx, ty, tz, dt, h, gx, gy, gz, inv_mass, inv
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _tally_limits(params, frame):
-    """(max overlap, lost level, allowed squared displacement) for _tally."""
+    """(max overlap, lost level, allowed squared displacement) for _verdict."""
     return params[P_MAXOV], params[P_LOSTZ], frame[F_LIM]
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _tally(i, disp2, ovr, pos, maxov, lostz, lim):
-    """(alarm, moved) of particle i after its closing kick: alarm if _checks would flag it
-    (non-finite, overlap beyond the limit, below the lost level), else moved if the next drift
-    takes it beyond half the skin (a rebuild is due). Counted inside the closing passes so the
-    serial _checks runs only on an alarm, to find the culprit."""
-    d = disp2[i]
-    if not (d < 1e300) or ovr[i] > maxov or pos[i, 2] < lostz:
+def _verdict(dsum, dmax, omax, zmin, maxov, lostz, lim):
+    """(alarm, moved), each 0 or 1, from a threaded closing pass's reductions over the
+    particles (dsum, dmax: the sum and the largest of disp2; omax: the largest overlap ratio;
+    zmin: the lowest z): alarm if _checks would flag one (non-finite: a NaN or inf spoils the
+    sum; an overlap beyond the limit; below the lost level), else moved if the next drift takes
+    one beyond half the skin (a rebuild is due). Reduced inside the pass so the serial _checks
+    runs only on an alarm, to find the culprit; four reductions cost less there than counting
+    per particle (issue 3)."""
+    if not (dsum < 1e300) or omax > maxov or zmin < lostz:
         return 1, 0
-    if d > lim:
-        return 0, 1
-    return 0, 0
+    return 0, 1 if dmax > lim else 0
 
 
 @njit(cache=True, error_model="numpy", parallel=True)
@@ -994,8 +994,9 @@ def _finish(rot, n_flow, params, F, T, inv_mass, inv_inertia, pos, vel, omega, a
 
     disp2[i] = |x_i(next step) - x_ref_i - u(z_ref_i) tau|^2 (the displacement after the next
     drift, computed exactly as _kick_drift will, less the frame's: _set_frame) decides the next
-    rebuild. The one-thread path: counting alarms here (_tally) was measured slower
-    than the separate serial _checks that follows it.
+    rebuild. The one-thread path: counting alarms here per particle was measured slower
+    than the separate serial _checks that follows it (the threaded passes' four reductions,
+    _verdict, were not tried here).
     """
     dt = params[P_DT]
     h = 0.5 * dt
@@ -1010,15 +1011,18 @@ def _finish(rot, n_flow, params, F, T, inv_mass, inv_inertia, pos, vel, omega, a
 @njit(cache=True, error_model="numpy", parallel=True)
 def _gather_finish(rot, n_flow, params, nl_start, pf, pti, ptj, touch, rev_start, rev_pair, wall_f, wall_t,
                    F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, frame, disp2, ovr, kick):
-    """_gather and _finish in one pass over the particles (the threaded path). Returns (alarms, moved)."""
+    """_gather and _finish in one pass over the particles (the threaded path). Returns (alarm,
+    moved) as _verdict."""
     dt = params[P_DT]
     h = 0.5 * dt
     gx = params[P_GX]
     gy = params[P_GY]
     gz = params[P_GZ]
     maxov, lostz, lim = _tally_limits(params, frame)
-    alarms = 0
-    moved = 0
+    dsum = 0.0
+    dmax = 0.0
+    omax = 0.0
+    zmin = np.inf
     for i in prange(n_flow):
         fx = 0.0
         fy = 0.0
@@ -1062,22 +1066,29 @@ def _gather_finish(rot, n_flow, params, nl_start, pf, pti, ptj, touch, rev_start
         F[i, 2] = fz
         _finish_one(rot, i, fx, fy, fz, tx, ty, tz, dt, h, gx, gy, gz,
                     inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, frame, disp2, kick)
-        a, m = _tally(i, disp2, ovr, pos, maxov, lostz, lim)
-        alarms += a
-        moved += m
-    return alarms, moved
+        d = disp2[i]
+        dsum += d
+        dmax = max(dmax, d)
+        omax = max(omax, ovr[i])
+        zmin = min(zmin, pos[i, 2])
+    return _verdict(dsum, dmax, omax, zmin, maxov, lostz, lim)
 
 
 @njit(cache=True, error_model="numpy", parallel=True)
-def _reduce_finish(rot, n_flow, params, chunk_start, Fb, Tb, F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha,
+def _reduce_finish(n_flow, params, chunk_start, Fb, Tb, F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha,
                    x_ref, frame, disp2, ovr, kick, drift):
-    """Add the earlier chunks' buffers (in chunk order) to F, T and zero what was read, then _finish_one;
-    with ``drift``, also the next step's opening half kick and drift (as _kick_drift), so the
-    threaded step needs two parallel regions instead of three.
+    """The threaded rotating step's closing pass: add the earlier chunks' buffers (in chunk
+    order) to F, T and zero what was read, then _finish_one; with ``drift``, also the next
+    step's opening half kick and drift (as _kick_drift), so the step needs two parallel
+    regions instead of three.
 
-    Returns (alarms, moved): how many particles _checks would flag (non-finite, overlap beyond
-    the limit, below the lost level) and how many will have left half the skin after the next
-    drift; the serial _checks then runs only when there is an alarm (it finds the culprit).
+    Returns (alarm, moved) as _verdict.
+
+    This pass streams ~300 bytes a particle, and two threads do not stream twice as fast
+    (issue 3), so it does what it must and no more: rows outside [chunk_start[1], the highest
+    row any chunk buffered] skip the buffer loop and keep F, T as the force pass wrote them,
+    and four reductions (_verdict) replaced the per-particle counts that cost ~30% of the
+    pass. Same bytes as before (the same sums, the same decisions).
     """
     dt = params[P_DT]
     h = 0.5 * dt
@@ -1086,8 +1097,14 @@ def _reduce_finish(rot, n_flow, params, chunk_start, Fb, Tb, F, T, inv_mass, inv
     gz = params[P_GZ]
     maxov, lostz, lim = _tally_limits(params, frame)
     nchunk = Fb.shape[0]
-    alarms = 0
-    moved = 0
+    lo = chunk_start[1] if nchunk > 1 else n_flow
+    hi = -1
+    for cb in range(nchunk - 1):
+        hi = max(hi, chunk_start[nchunk + 1 + cb])
+    dsum = 0.0
+    dmax = 0.0
+    omax = 0.0
+    zmin = np.inf
     # by row, not by chunk: the same sums; a loop over a chunk's rows (bounds from an array)
     # paid the negative-index wrap and ran 1.4x slower, and with unsigned indices it was no
     # faster in the run than this (measured, issue 3)
@@ -1098,34 +1115,37 @@ def _reduce_finish(rot, n_flow, params, chunk_start, Fb, Tb, F, T, inv_mass, inv
         tx = T[i, 0]
         ty = T[i, 1]
         tz = T[i, 2]
-        for cb in range(nchunk - 1):   # the earlier chunks' terms for this row, in chunk order
-            if i < chunk_start[cb + 1]:
-                break
-            if i > chunk_start[nchunk + 1 + cb]:
-                continue
-            fx += Fb[cb, i, 0]
-            fy += Fb[cb, i, 1]
-            fz += Fb[cb, i, 2]
-            tx += Tb[cb, i, 0]
-            ty += Tb[cb, i, 1]
-            tz += Tb[cb, i, 2]
-            for c in range(3):
-                Fb[cb, i, c] = 0.0
-                Tb[cb, i, c] = 0.0
-        F[i, 0] = fx
-        F[i, 1] = fy
-        F[i, 2] = fz
-        T[i, 0] = tx
-        T[i, 1] = ty
-        T[i, 2] = tz
-        _finish_one(rot, i, fx, fy, fz, tx, ty, tz, dt, h, gx, gy, gz,
+        if i >= lo and i <= hi:
+            for cb in range(nchunk - 1):   # the earlier chunks' terms for this row, in chunk order
+                if i < chunk_start[cb + 1]:
+                    break
+                if i > chunk_start[nchunk + 1 + cb]:
+                    continue
+                fx += Fb[cb, i, 0]
+                fy += Fb[cb, i, 1]
+                fz += Fb[cb, i, 2]
+                tx += Tb[cb, i, 0]
+                ty += Tb[cb, i, 1]
+                tz += Tb[cb, i, 2]
+                for c in range(3):
+                    Fb[cb, i, c] = 0.0
+                    Tb[cb, i, c] = 0.0
+            F[i, 0] = fx
+            F[i, 1] = fy
+            F[i, 2] = fz
+            T[i, 0] = tx
+            T[i, 1] = ty
+            T[i, 2] = tz
+        _finish_one(True, i, fx, fy, fz, tx, ty, tz, dt, h, gx, gy, gz,
                     inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, frame, disp2, kick)
         if drift:
-            _kick_drift_one(rot, i, pos, vel, omega, acc, alpha, dt, h)
-        a, m = _tally(i, disp2, ovr, pos, maxov, lostz, lim)
-        alarms += a
-        moved += m
-    return alarms, moved
+            _kick_drift_one(True, i, pos, vel, omega, acc, alpha, dt, h)
+        d = disp2[i]
+        dsum += d
+        dmax = max(dmax, d)
+        omax = max(omax, ovr[i])
+        zmin = min(zmin, pos[i, 2])
+    return _verdict(dsum, dmax, omax, zmin, maxov, lostz, lim)
 
 
 # measured cost weights of the rotating force pass (issue 3): a row ~10 ns, a listed pair that
@@ -1200,15 +1220,15 @@ def _close(rot, serial, n_flow, params, nl_start, pf, pti, ptj, touch, rev_start
            F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, frame, disp2, ovr, kick, chunk_start,
            Fb, Tb, drift=False):
     """The step's closing half kick; ``drift`` (threaded rotating models only) fuses the next
-    step's opening half kick and drift into the same pass. Returns (alarms, moved) as counted
-    by the threaded passes (_tally; run _checks only when alarms > 0), or (-1, -1) from the
+    step's opening half kick and drift into the same pass. Returns (alarm, moved) from the
+    threaded passes (_verdict; run _checks only on an alarm), or (-1, -1) from the
     serial one: run _checks."""
     if serial:
         _finish(rot, n_flow, params, F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, frame, disp2,
                 kick)
         return -1, -1
     if rot:
-        return _reduce_finish(rot, n_flow, params, chunk_start, Fb, Tb, F, T, inv_mass, inv_inertia, pos, vel, omega,
+        return _reduce_finish(n_flow, params, chunk_start, Fb, Tb, F, T, inv_mass, inv_inertia, pos, vel, omega,
                               acc, alpha, x_ref, frame, disp2, ovr, kick, drift)
     return _gather_finish(rot, n_flow, params, nl_start, pf, pti, ptj, touch, rev_start, rev_pair, wall_f, wall_t,
                           F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, frame, disp2, ovr, kick)
@@ -1347,7 +1367,7 @@ def run_steps(n_steps, model, serial, pos, vel, omega, radius, inv_mass, inv_ine
             if not last:
                 istate[I_SINCE] += 1
         istate[I_STEP] += 1
-        if alarms == 0:   # counted in the closing pass: no serial scan between the parallel regions
+        if alarms == 0:   # judged in the closing pass: no serial scan between the parallel regions
             if moved > 0:
                 istate[I_REBUILD] = 1
         else:

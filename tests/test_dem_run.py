@@ -226,9 +226,10 @@ def test_other_starts(kind):
     assert np.all(np.isfinite(sim.positions))
 
 
-@pytest.mark.parametrize("threads", [1, 2])   # 2: the fused path counts alarms in its closing pass
-def test_faults_are_named_errors(threads):
-    scene = dem.Scene.tiny(n_small=60)
+# threaded: the closing passes judge alarms by reductions (_kernels._verdict), each model its own pass
+@pytest.mark.parametrize("threads, model", [(1, "friction"), (2, "friction"), (2, "normal")])
+def test_faults_are_named_errors(threads, model):
+    scene = dem.Scene.tiny(n_small=60).replace(contact={"model": model})
     sim = dem.Simulation(scene, threads=threads)
     sim.positions[0, 2] = -5.0  # below the base and the wall
     with pytest.raises(dem.ParticleLost, match="left through the base"):
