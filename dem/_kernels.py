@@ -981,7 +981,8 @@ def _verdict(dsum, dmax, omax, zmin, maxov, lostz, lim):
     sum; an overlap beyond the limit; below the lost level), else moved if the next drift takes
     one beyond half the skin (a rebuild is due). Reduced inside the pass so the serial _checks
     runs only on an alarm, to find the culprit; four reductions cost less there than counting
-    per particle (issue 3)."""
+    per particle (issue 3). Each pass accumulates them in its loop body itself: numba
+    recognises a prange reduction only as ``x += ...`` or ``x = max(x, ...)`` there."""
     if not (dsum < 1e300) or omax > maxov or zmin < lostz:
         return 1, 0
     return 0, 1 if dmax > lim else 0
