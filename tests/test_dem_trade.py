@@ -55,3 +55,21 @@ def test_reduced_base_keeps_the_paper_law(trade):
     for s in base.settings:
         if s.knob == "box":
             assert s.scene["particles.n_small"] / s.scene["box.length"] == pytest.approx(per_length)
+
+
+def test_the_old_quick_scene_is_the_one_the_extremes_driver_writes_out(trade, load_benchmark, tmp_path):
+    """dem_trade's OLD_QUICK (dotted keys over paper-as-run) and extremes.py's extremes_base()
+    pin the same scene twice (the benchmarks are scripts that do not import each other):
+    kept equal here."""
+    import os
+    from unittest import mock
+
+    with mock.patch.dict(os.environ):   # the extremes script sets NUMBA_NUM_THREADS for itself
+        ex = load_benchmark("extremes")
+    base = trade.get_base("reduced")
+    paths = trade.write_tomls(base, tmp_path)
+    (old,) = [s for s in base.settings if s.scene is trade.OLD_QUICK]
+    scenes = load_spec(str(paths[old.name])).scenes().values()
+    assert scenes
+    for sc in scenes:
+        assert sc == ex.extremes_base(sc.particles.size_ratio)
