@@ -156,13 +156,18 @@ def combine_realisations(rows, *, columns=("peclet", "peclet_dense"), by="size_r
             err = sc["factor"] * math.sqrt(float(np.sum(se ** 2))) / len(p)
             q = float(stats.t.ppf(0.975, sc["dof"])) if sc["factor"] > 1.0 else float(stats.norm.ppf(0.975))
             row.update({value: mean, se_col: err, lo_col: max(0.0, mean - q * err), hi_col: mean + q * err})
-        bad = len(runs) - len(ok)
+        flagged = [r for r in runs if r.get("status") != "ok"]
+        bad = len(flagged)
+        # which realisation said what: the row's own names are all of its runs
+        named = len(runs) > 1 and all(r.get("run") for r in flagged)
         if not bad:
             row["status"] = "ok"
         elif ok:
             row["status"] = f"{bad} of {len(runs)} realisations not steady or failed"
+            if named:
+                row["status"] += f" ({', '.join(str(r['run']) for r in flagged)})"
         else:
             row["status"] = "not steady, fitted" if pool else runs[0].get("status", "not steady")
-        row["note"] = "; ".join(r.get("note", "") for r in runs if r.get("status") != "ok")
+        row["note"] = "; ".join((f"{r['run']}: " if named else "") + r.get("note", "") for r in flagged)
         out.append(row)
     return out, scatter

@@ -966,9 +966,13 @@ def _report(rep, echo):
         echo("reproduce: one realisation a ratio: each P_s interval is that of the run's time average; "
              "another seed can land further off (~2-2.4x on quick's and depth10's chutes at their lengths: "
              "docs/reproduce.md, \"Realisations\"; docs/trade.md; --realisations N measures it)")
-    bad = [r["run"] for r in rep.rows if r["status"] != "ok"]
-    if bad:
-        echo(f"reproduce: {len(bad)} run(s) not steady or failed (flagged in results.csv): {', '.join(bad)}")
+    bad = [r for r in rep.rows if r["status"] != "ok"]
+    if bad and "n_runs" in bad[0]:   # combined over seeds: a row is a ratio, its status names the runs
+        echo(f"reproduce: {len(bad)} ratio(s) flagged in results.csv: "
+             + "; ".join(f"ratio {r['size_ratio']:g}: {r['status']}" for r in bad))
+    elif bad:
+        echo(f"reproduce: {len(bad)} run(s) not steady or failed (flagged in results.csv): "
+             f"{', '.join(r['run'] for r in bad)}")
     for name, st in rep.figures.items():
         if st != "ok":
             echo(f"reproduce: {name}: {st}")

@@ -47,12 +47,16 @@ def test_scattered_realisations_widen_the_interval_by_the_pooled_birge_ratio():
 
 
 def test_failed_and_unsteady_realisations():
-    rows = [_row(1.5, 8.0, 0.3), _row(1.5, math.nan, math.nan, status="run failed"), _row(1.5, 8.4, 0.3),
+    rows = [_row(1.5, 8.0, 0.3, run="r1.5-s0"),
+            _row(1.5, math.nan, math.nan, status="run failed", run="r1.5-s1", note="interrupted"),
+            _row(1.5, 8.4, 0.3, run="r1.5-s2"),
             _row(2.0, 5.0, 0.3, status="not steady"), _row(2.0, 6.0, 0.3, status="not steady, fitted")]
     rows[3]["fitted"] = False
     out, _ = combine_realisations(rows)
     a, b = out
-    assert a["status"] == "1 of 3 realisations not steady or failed" and a["steady"]
+    # the row names the realisation that failed, and whose note is whose
+    assert a["status"] == "1 of 3 realisations not steady or failed (r1.5-s1)" and a["steady"]
+    assert a["note"] == "r1.5-s1: interrupted" and a["run"] == "r1.5-s0, r1.5-s1, r1.5-s2"
     assert a["n_realisations"] == 2 and a["peclet"] == pytest.approx(8.2)
     assert not b["steady"] and b["status"] == "not steady, fitted" and b["peclet"] == pytest.approx(6.0)
 
@@ -100,3 +104,29 @@ def test_combined_intervals_cover_the_true_value(between):
     assert 0.93 <= hits / n <= 0.985
     if between > 0:
         assert naive / n < 0.75      # what the single-run errors alone would claim
+
+
+def test_the_report_names_each_flagged_ratio_and_its_runs():
+    """Combined over seeds, a flagged row is a ratio: the report names it and the realisation
+    that was not steady, not all the ratio's runs as if each had failed."""
+    from types import SimpleNamespace
+
+    from compare.reproduce import _report
+
+    rows = [_row(1.1, 3.0, 0.1, run="ratio1.1-seed0"), _row(1.1, math.nan, math.nan, status="not steady",
+                                                            run="ratio1.1-seed1"),
+            _row(1.1, 3.1, 0.1, run="ratio1.1-seed2"), _row(2.0, 7.0, 0.3, run="ratio2.0-seed0"),
+            _row(2.0, 7.2, 0.3, run="ratio2.0-seed1"), _row(2.0, 7.1, 0.3, run="ratio2.0-seed2")]
+    combined, _ = combine_realisations(rows)
+
+    def report(rows):
+        lines = []
+        _report(SimpleNamespace(saturation={}, rows=rows, figures={}, out_dir="OUT", wall_time=1.0),
+                lines.append)
+        return lines
+
+    assert ("reproduce: 1 ratio(s) flagged in results.csv: ratio 1.1: 1 of 3 realisations not steady or "
+            "failed (ratio1.1-seed1)") in report(combined)
+    single = [_row(1.1, math.nan, math.nan, status="not steady", run="ratio1.1"),
+              _row(2.0, 7.0, 0.3, run="ratio2.0")]
+    assert "reproduce: 1 run(s) not steady or failed (flagged in results.csv): ratio1.1" in report(single)
