@@ -49,14 +49,13 @@ def extremes_base(size_ratio=2.0):
 def extremes_analysis():
     """The analysis docs/extremes.md's fits used: the ``quick`` preset's of 2026-12-12 (the
     Preset defaults then and now: width 0.5, dz 0.1, kappa 0.01, 5 interval blocks, the
-    steady test over 8 blocks with a tail of at least a quarter), written out for the reason
-    :func:`extremes_base` is."""
-    import dataclasses
+    steady test over 8 blocks with a tail of at least a quarter, the window from the steady
+    time), written out for the reason :func:`extremes_base` is: a Preset of its own on
+    :func:`extremes_base`, so no field of a later ``quick`` reaches the fits."""
+    from compare.presets import Preset
 
-    from compare.presets import get_preset
-
-    return dataclasses.replace(get_preset("quick"), width=0.5, dz=0.1, kappa=0.01, n_blocks=5,
-                               steady={"n_blocks": 8, "min_tail": 0.25})
+    return Preset("extremes", extremes_base(), width=0.5, dz=0.1, kappa=0.01, n_blocks=5,
+                  steady={"n_blocks": 8, "min_tail": 0.25}, window=None)
 
 
 def _scene(name):

@@ -171,3 +171,4 @@ def test_extremes_driver_runs_the_documented_scene(load_benchmark):
     assert ex._scene_dt_base().particles.size_ratio == 1.5 and ex._scene_dt_base().contact == law
     an = ex.extremes_analysis()     # the fits' analysis, written out too
     assert (an.width, an.dz, an.kappa, an.n_blocks, an.steady) == (0.5, 0.1, 0.01, 5, {"n_blocks": 8, "min_tail": 0.25})
+    assert an.window is None and an.base == ex.extremes_base()
