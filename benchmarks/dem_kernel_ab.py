@@ -4,17 +4,17 @@ From one invocation of ``dem_throughput.py`` to the next this kind of host moves
 speedup by +-0.25 (docs/dem.md), so a change of a few percent cannot be seen there. Here both
 versions step engines on the same settled state in the same process, block after block in
 alternating order, and the median of the block-by-block time ratios cancels the host's drift.
-The other version is ``dem/_kernels.py`` at a git revision, copied into a package of its own
-(a real module name, so that Numba can cache it); ``dem.engine`` calls its kernels through the
-module global ``K``, which is pointed at each version in turn::
+The other version is the engine at a git revision (``dem/engine.py``, its kernels and the
+modules they import), copied into a package of its own (a real module name, so that Numba can
+cache it), whose ``Engine`` steps the other engines::
 
     python benchmarks/dem_kernel_ab.py --against HEAD~1 --state /tmp/settled_r2.data
     python benchmarks/dem_kernel_ab.py --against HEAD~1 --state STATE --threads 1 --blocks 16
 
 STATE: a LAMMPS data file of a settled flowing state (``dem_throughput.py --save-state``).
-The engine code around the kernels (``dem/engine.py``) is the working tree's for both, so the
-two versions must share the kernels' calling convention. Prints each version's median time
-per step, the median block ratio, and whether the two ended with the same bytes.
+The two versions need only share the ``Engine`` constructor and ``step``. Prints each
+version's median time per step, the median block ratio, and whether the two ended with the
+same bytes.
 """
 
 from __future__ import annotations
@@ -35,21 +35,27 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 
-def kernels_at(rev, where):
-    """``dem/_kernels.py`` at git revision ``rev`` as the module ``kernels_ab_<sha>._kernels``."""
+ENGINE_FILES = ("engine.py", "_kernels.py", "_atomic.py", "errors.py")   # engine.py and what it imports
+
+
+def engine_at(rev, where):
+    """``dem/engine.py`` at git revision ``rev`` (with ENGINE_FILES that exist there) as the
+    package ``kernels_ab_<sha>``; returns (sha, its Engine class)."""
     sha = subprocess.run(["git", "rev-parse", "--short", rev], cwd=ROOT, check=True, capture_output=True,
                          text=True).stdout.strip()
-    src = subprocess.run(["git", "show", f"{sha}:dem/_kernels.py"], cwd=ROOT, check=True, capture_output=True,
-                         text=True).stdout
     pkg = pathlib.Path(where) / f"kernels_ab_{sha}"
     pkg.mkdir(parents=True, exist_ok=True)
     (pkg / "__init__.py").write_text("")
-    target = pkg / "_kernels.py"
-    if not target.exists() or target.read_text() != src:   # unchanged: Numba's cache stays valid
-        target.write_text(src)
+    for name in ENGINE_FILES:
+        got = subprocess.run(["git", "show", f"{sha}:dem/{name}"], cwd=ROOT, capture_output=True, text=True)
+        if got.returncode != 0:
+            continue   # not there at that revision
+        target = pkg / name
+        if not target.exists() or target.read_text() != got.stdout:   # unchanged: Numba's cache stays valid
+            target.write_text(got.stdout)
     if str(where) not in sys.path:
         sys.path.insert(0, str(where))
-    return sha, importlib.import_module(f"kernels_ab_{sha}._kernels")
+    return sha, importlib.import_module(f"kernels_ab_{sha}.engine").Engine
 
 
 def main(argv=None):
@@ -68,30 +74,24 @@ def main(argv=None):
             ap.error(f"{name} = {value}: must be >= {least}")
 
     import dem
-    import dem.engine as engine_module
+    import dem.engine
     import dem_throughput as tp
 
-    sha, other = kernels_at(a.against, a.modules)
-    versions = {"working tree": engine_module.K, sha: other}
+    sha, other = engine_at(a.against, a.modules)
+    versions = {"working tree": dem.engine.Engine, sha: other}
     scene = dem.Scene.paper(2.0, contact={"model": a.model})
     ids, types, diam, x, v, w, box = tp.read_lammps_data(a.state)
-    mine = engine_module.K
     engines = {}
-    try:
-        for name, module in versions.items():
-            engine_module.K = module
-            engines[name] = tp.engine_from_state(types, diam, x, v, w, box, a.threads, scene)
-            engines[name].step(10)   # compiles (or loads) this version's kernels
-        times = {name: [] for name in versions}
-        for b in range(a.blocks):
-            names = list(versions) if b % 2 == 0 else list(versions)[::-1]
-            for name in names:
-                engine_module.K = versions[name]
-                t0 = time.perf_counter()
-                engines[name].step(a.steps)
-                times[name].append((time.perf_counter() - t0) / a.steps * 1e6)
-    finally:
-        engine_module.K = mine
+    for name, engine_class in versions.items():
+        engines[name] = tp.engine_from_state(types, diam, x, v, w, box, a.threads, scene, engine_class=engine_class)
+        engines[name].step(10)   # compiles (or loads) this version's kernels
+    times = {name: [] for name in versions}
+    for b in range(a.blocks):
+        names = list(versions) if b % 2 == 0 else list(versions)[::-1]
+        for name in names:
+            t0 = time.perf_counter()
+            engines[name].step(a.steps)
+            times[name].append((time.perf_counter() - t0) / a.steps * 1e6)
     base = np.array(times["working tree"])
     n_flow = engines["working tree"].n_flow
     print(f"{a.blocks} blocks of {a.steps} steps each, {a.threads} thread(s), {n_flow} flowing particles, "

@@ -99,11 +99,14 @@ def engine_order(types, x, numbering="height"):
     return np.concatenate([up, np.flatnonzero(~flow)])
 
 
-def engine_from_state(types, diam, x, v, w, box_si, threads, scene, numbering="height"):
-    """A dem Engine on the LAMMPS state (SI -> d_s, sqrt(d_s/g) units), renumbering by height
-    as a scene's run does (dem.simulate.RENUMBER_EVERY)."""
+def engine_from_state(types, diam, x, v, w, box_si, threads, scene, numbering="height", engine_class=None):
+    """A dem Engine (or ``engine_class``, another version's: dem_kernel_ab.py) on the LAMMPS
+    state (SI -> d_s, sqrt(d_s/g) units), renumbering by height as a scene's run does
+    (dem.simulate.RENUMBER_EVERY)."""
     from dem.engine import Engine
     from dem.simulate import RENUMBER_EVERY
+
+    Engine = engine_class or Engine
 
     tv = np.sqrt(D_S / G)
     flow = types != 3
