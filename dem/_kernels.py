@@ -990,23 +990,34 @@ def _verdict(dsum, dmax, omax, zmin, maxov, lostz, lim):
 
 @njit(cache=True, error_model="numpy", parallel=True)
 def _finish(rot, n_flow, params, F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, frame, disp2,
-            kick):
+            ovr, kick):
     """Accelerations from the total forces, the closing half kick, and the next drift's displacement.
 
     disp2[i] = |x_i(next step) - x_ref_i - u(z_ref_i) tau|^2 (the displacement after the next
     drift, computed exactly as _kick_drift will, less the frame's: _set_frame) decides the next
-    rebuild. The one-thread path: counting alarms here per particle was measured slower
-    than the separate serial _checks that follows it (the threaded passes' four reductions,
-    _verdict, were not tried here).
+    rebuild. Returns (alarm, moved) as _verdict, from the same four reductions as the threaded
+    closing passes (run _checks only on an alarm): counting alarms here per particle had been
+    measured slower than a serial _checks scan after every step (issue 3).
     """
     dt = params[P_DT]
     h = 0.5 * dt
     gx = params[P_GX]
     gy = params[P_GY]
     gz = params[P_GZ]
+    maxov, lostz, lim = _tally_limits(params, frame)
+    dsum = 0.0
+    dmax = 0.0
+    omax = 0.0
+    zmin = np.inf
     for i in prange(n_flow):
         _finish_one(rot, i, F[i, 0], F[i, 1], F[i, 2], T[i, 0], T[i, 1], T[i, 2], dt, h, gx, gy, gz,
                     inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, frame, disp2, kick)
+        d = disp2[i]
+        dsum += d
+        dmax = max(dmax, d)
+        omax = max(omax, ovr[i])
+        zmin = min(zmin, pos[i, 2])
+    return _verdict(dsum, dmax, omax, zmin, maxov, lostz, lim)
 
 
 @njit(cache=True, error_model="numpy", parallel=True)
@@ -1221,13 +1232,11 @@ def _close(rot, serial, n_flow, params, nl_start, pf, pti, ptj, touch, rev_start
            F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, frame, disp2, ovr, kick, chunk_start,
            Fb, Tb, drift=False):
     """The step's closing half kick; ``drift`` (threaded rotating models only) fuses the next
-    step's opening half kick and drift into the same pass. Returns (alarm, moved) from the
-    threaded passes (_verdict; run _checks only on an alarm), or (-1, -1) from the
-    serial one: run _checks."""
+    step's opening half kick and drift into the same pass. Returns (alarm, moved) as
+    _verdict (run _checks only on an alarm)."""
     if serial:
-        _finish(rot, n_flow, params, F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, frame, disp2,
-                kick)
-        return -1, -1
+        return _finish(rot, n_flow, params, F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, frame,
+                       disp2, ovr, kick)
     if rot:
         return _reduce_finish(n_flow, params, chunk_start, Fb, Tb, F, T, inv_mass, inv_inertia, pos, vel, omega,
                               acc, alpha, x_ref, frame, disp2, ovr, kick, drift)
