@@ -5,8 +5,9 @@ Particle-steps per second (flowing particles) on the periodic chute at size rati
 small + 625 large, the caption's contact law: r_c 0.6, t_c 0.005 sqrt(d_s/g), mu 0.5,
 dt = t_c/50, the same k and gamma for every pair), from a settled flowing state, on 1 and 2
 threads, in the same run as LAMMPS (``../shared/peers/in.chute_seg``, model ``granular``,
-1 and 2 MPI ranks) from the same state, and a trivially parallel loop on 1 and 2 threads (what
-the machine gives two threads at that moment). Prints the ratios and the memory per particle.
+1 and 2 MPI ranks) from the same state, and a trivially parallel loop and a streaming one on
+1 and 2 threads (what the machine gives two threads at that moment). Prints the ratios and
+the memory per particle.
 
     python3 benchmarks/dem_throughput.py --state settled.data          # a LAMMPS data file
     python3 benchmarks/dem_throughput.py --settle 40000                # settle first (with our DEM)
@@ -145,11 +146,33 @@ def run_lammps(lmp, peers, workdir, datafile, scene_prefix, nsteps, np_ranks=1):
     return loop, loop * min(cpu_share, 1.0) * np_ranks
 
 
-def parallel_ceiling(n=60_000_000):
-    """Speedup of a trivially parallel Numba loop (no memory traffic, no shared data) on 2
-    threads against 1: the most any threaded code can get from this machine right now."""
+def two_thread_speedup(run, blocks=5):
+    """Median over ``blocks`` of the time of ``run()`` on 1 thread over its time on 2, the two
+    timed back to back in alternating order (the host's drift then cancels in each ratio)."""
     import numba
 
+    before = numba.get_num_threads()
+    ratios = []
+    try:
+        for thr in (1, 2):   # compile and warm
+            numba.set_num_threads(thr)
+            run()
+        for blk in range(blocks):
+            t = {}
+            for thr in ((1, 2) if blk % 2 == 0 else (2, 1)):
+                numba.set_num_threads(thr)
+                t0 = time.perf_counter()
+                run()
+                t[thr] = time.perf_counter() - t0
+            ratios.append(t[1] / t[2])
+    finally:
+        numba.set_num_threads(before)
+    return float(np.median(ratios))
+
+
+def parallel_ceiling(n=12_000_000):
+    """Speedup of a trivially parallel Numba loop (no memory traffic, no shared data) on 2
+    threads against 1: the most any threaded code can get from this machine right now."""
     from numba import njit, prange  # main() imported dem first, which set GOMP_SPINCOUNT
 
     @njit(parallel=True)
@@ -162,18 +185,31 @@ def parallel_ceiling(n=60_000_000):
             out[c] = acc
         return out
 
-    before = numba.get_num_threads()
-    times = {}
-    try:
-        for thr in (1, 2):
-            numba.set_num_threads(thr)
-            work(10, 2)
-            t0 = time.perf_counter()
-            work(n, 2)
-            times[thr] = time.perf_counter() - t0
-    finally:
-        numba.set_num_threads(before)
-    return times[1] / times[2]
+    return two_thread_speedup(lambda: work(n, 2))
+
+
+def streaming_ceiling(n_rows, n_pass=400):
+    """Speedup on 2 threads against 1 of a loop shaped like the DEM's step without its contacts:
+    two parallel regions a pass over ``n_rows`` rows of 320 bytes read and 96 written (the
+    closing pass's traffic; the state fits in cache as the DEM's does). What the machine gives
+    threaded code that streams its state and meets at barriers, measured in the same minute."""
+    from numba import njit, prange
+
+    @njit(parallel=True)
+    def passes(a, b, n_pass):
+        for _ in range(n_pass):
+            for i in prange(a.shape[0]):
+                s = 0.0
+                for c in range(a.shape[1]):
+                    s += a[i, c]
+                b[i, 0] += 1e-9 * s
+            for i in prange(a.shape[0]):
+                for c in range(b.shape[1]):
+                    b[i, c] = 0.999 * b[i, c] + a[i, c]
+
+    a = np.random.default_rng(0).random((n_rows, 40))
+    b = np.zeros((n_rows, 12))
+    return two_thread_speedup(lambda: passes(a, b, n_pass))
 
 
 def main(argv=None):
@@ -239,6 +275,7 @@ def main(argv=None):
     res = {}    # name -> wall-clock particle-steps/s per repetition
     cpu = {}    # name -> particle-steps per CPU-second (robust on a shared machine)
     ideal = []  # speedup of a trivially parallel loop on 2 threads: what the machine gives
+    stream = []  # ... and of a loop that streams the DEM's working set through two regions a pass
     mem = None
     for rep in range(a.repeat):
         for thr in range(1, max_thr + 1):
@@ -265,7 +302,9 @@ def main(argv=None):
                   f"{cpu[key][-1]:.3g} per CPU-second", flush=True)
         if max_thr > 1:
             ideal.append(parallel_ceiling())
-            print(f"  trivially parallel loop, 2 threads: {ideal[-1]:.2f}x", flush=True)
+            stream.append(streaming_ceiling(n_flow))
+            print(f"  trivially parallel loop, 2 threads: {ideal[-1]:.2f}x; streaming loop {stream[-1]:.2f}x",
+                  flush=True)
 
     def ratio(num, den, table=res):
         """Median over repetitions of the ratio within each one (the runs were back to back)."""
@@ -283,7 +322,8 @@ def main(argv=None):
     if max_thr > 1:
         print(f"  speedup on 2 threads (median): segcal {ratio('segcal 2', 'segcal 1'):.2f}   (target >= 1.8); "
               f"LAMMPS on 2 MPI ranks {ratio('LAMMPS 2', 'LAMMPS 1'):.2f}; "
-              f"a trivially parallel loop {np.median(ideal):.2f} (what the machine gives)")
+              f"a trivially parallel loop {np.median(ideal):.2f} (what the machine gives), a loop streaming "
+              f"the DEM's working set through two regions a pass {np.median(stream):.2f}")
         # the host's own two-core speedup varies from run to run (1.2-2.0x seen): the DEM's against
         # what the host gave in the same repetition (noisy too: they are timed seconds apart)
         share = [s2 / s1 / c for s1, s2, c in zip(res["segcal 1"], res["segcal 2"], ideal)]
