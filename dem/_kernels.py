@@ -895,12 +895,13 @@ def _forces_rot_chunks(store, fric, chunks, pos, vel, omega, radius, n_flow, par
                     wk = -2
             else:
                 gx = gy = gz = tix = tiy = tiz = 0.0
-            wall_f[i, 0] = gx
-            wall_f[i, 1] = gy
-            wall_f[i, 2] = gz
-            wall_t[i, 0] = tix
-            wall_t[i, 1] = tiy
-            wall_t[i, 2] = tiz
+            if store:   # read only by contact_list (as pf): the step's sums take them from registers
+                wall_f[i, 0] = gx
+                wall_f[i, 1] = gy
+                wall_f[i, 2] = gz
+                wall_t[i, 0] = tix
+                wall_t[i, 1] = tiy
+                wall_t[i, 2] = tiz
             Fg[i, 0] = ax + gx
             Fg[i, 1] = ay + gy
             Fg[i, 2] = az + gz

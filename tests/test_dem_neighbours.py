@@ -146,3 +146,29 @@ def test_a_row_longer_than_the_row_buffer_is_listed_exactly():
     found = set(zip(i.tolist(), j.tolist()))
     assert len(found) == len(i)
     assert found == _all_pairs(e.pos, e.radius, e.n_flow, L, W, skin)
+
+
+@pytest.mark.parametrize("threads, model", [(1, "friction"), (2, "friction"), (2, "tangential-dissipation")])
+def test_the_contact_list_adds_up_to_each_particles_total_force(threads, model):
+    """Newton's third law on the reported contacts: for every flowing particle the forces of
+    Engine.contacts() (+f where it is i, -f where it is j, the wall's included) add up to the
+    total contact force the step integrated (F). The force pass stores the per-pair and wall
+    forces only on a call's last step, so they must be that step's."""
+    rng = np.random.default_rng(5)
+    L, W = 8.4, 5.6   # a 6 x 4 x 3 lattice of spacing 1.4, none touching at the start
+    x = np.array([((i % 6 + 0.5) * 1.4, ((i // 6) % 4 + 0.5) * 1.4, 0.7 + 1.4 * (i // 24)) for i in range(72)])
+    x[:, :2] += rng.uniform(-0.04, 0.04, (72, 2))
+    d = np.where(rng.random(72) < 0.5, 1.0, 1.3)
+    v = rng.normal(0, 0.5, (72, 3))
+    c = dem.Contact(model=model, r_c=0.6, t_c=0.05)
+    _, e = dem.simulate_particles(x, v, d, contact=c, t_end=4.0, box=(L, W), wall_z=0.0, gravity=(0.3, 0, -1),
+                                  return_engine=True, threads=threads)
+    e.step(37)   # an odd-length call after the run's
+    ci, cj, cf, cb = e.contacts()
+    assert (cj < 0).sum() >= 5 and (cj >= 0).sum() >= 30   # wall and pair contacts both present
+    total = np.zeros((e.n_flow, 3))
+    np.add.at(total, ci, cf)
+    pair = cj >= 0
+    np.add.at(total, cj[pair], -cf[pair])
+    scale = np.abs(e.F[:e.n_flow]).max()
+    assert np.abs(total - e.F[:e.n_flow]).max() < 1e-12 * scale
