@@ -934,38 +934,81 @@ def _kick_drift(rot, pos, vel, omega, acc, alpha, n_flow, dt):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def _kick_drift_from(i, pos, vel, omega, ax, ay, az, bx, by, bz, dt, h):
+    """_kick_drift_one of a rotating particle with its accelerations given (not read from acc,
+    alpha: the fused closing pass stores those only when they will be read, see _finish_one)."""
+    v = vel[i, 0] + h * ax
+    vel[i, 0] = v
+    pos[i, 0] = pos[i, 0] + dt * v
+    v = vel[i, 1] + h * ay
+    vel[i, 1] = v
+    pos[i, 1] = pos[i, 1] + dt * v
+    v = vel[i, 2] + h * az
+    vel[i, 2] = v
+    pos[i, 2] = pos[i, 2] + dt * v
+    omega[i, 0] = omega[i, 0] + h * bx
+    omega[i, 1] = omega[i, 1] + h * by
+    omega[i, 2] = omega[i, 2] + h * bz
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def _finish_one(rot, i, fx, fy, fz, tx, ty, tz, dt, h, gx, gy, gz, inv_mass, inv_inertia, pos, vel, omega,
-                acc, alpha, x_ref, frame, disp2, kick):
+                acc, alpha, x_ref, frame, disp2, kick, keep=True):
+    """Particle i's accelerations (returned; stored in acc, alpha if ``keep``), closing half
+    kick and disp2."""
     im = inv_mass[i]
     ax = fx * im + gx
     ay = fy * im + gy
     az = fz * im + gz
-    acc[i, 0] = ax
-    acc[i, 1] = ay
-    acc[i, 2] = az
+    if keep:
+        acc[i, 0] = ax
+        acc[i, 1] = ay
+        acc[i, 2] = az
     vx = vel[i, 0] + kick * ax
     vy = vel[i, 1] + kick * ay
     vz = vel[i, 2] + kick * az
     vel[i, 0] = vx
     vel[i, 1] = vy
     vel[i, 2] = vz
+    b0 = b1 = b2 = 0.0
     if rot:
         ii = inv_inertia[i]
-        a = tx * ii
-        alpha[i, 0] = a
-        omega[i, 0] = omega[i, 0] + kick * a
-        a = ty * ii
-        alpha[i, 1] = a
-        omega[i, 1] = omega[i, 1] + kick * a
-        a = tz * ii
-        alpha[i, 2] = a
-        omega[i, 2] = omega[i, 2] + kick * a
+        b0 = tx * ii
+        b1 = ty * ii
+        b2 = tz * ii
+        if keep:
+            alpha[i, 0] = b0
+            alpha[i, 1] = b1
+            alpha[i, 2] = b2
+        omega[i, 0] = omega[i, 0] + kick * b0
+        omega[i, 1] = omega[i, 1] + kick * b1
+        omega[i, 2] = omega[i, 2] + kick * b2
     tau = frame[F_TAU]
     zr = x_ref[i, 2]
     ex = pos[i, 0] + dt * (vx + h * ax) - x_ref[i, 0] - tau * (frame[F_AX] + frame[F_BX] * zr)
     ey = pos[i, 1] + dt * (vy + h * ay) - x_ref[i, 1] - tau * (frame[F_AY] + frame[F_BY] * zr)
     ez = pos[i, 2] + dt * (vz + h * az) - x_ref[i, 2]
     disp2[i] = ex * ex + ey * ey + ez * ez
+    return ax, ay, az, b0, b1, b2
+
+
+@njit(cache=True, error_model="numpy", parallel=True)
+def _acc_from_forces(n_flow, params, F, T, inv_mass, inv_inertia, acc, alpha):
+    """acc, alpha from the totals F, T, with _finish_one's arithmetic (so the same bytes), after
+    a fused closing pass that did not store them (run_steps: before a list build, which reads
+    acc, and on an alarm)."""
+    gx = params[P_GX]
+    gy = params[P_GY]
+    gz = params[P_GZ]
+    for i in prange(n_flow):
+        im = inv_mass[i]
+        acc[i, 0] = F[i, 0] * im + gx
+        acc[i, 1] = F[i, 1] * im + gy
+        acc[i, 2] = F[i, 2] * im + gz
+        ii = inv_inertia[i]
+        alpha[i, 0] = T[i, 0] * ii
+        alpha[i, 1] = T[i, 1] * ii
+        alpha[i, 2] = T[i, 2] * ii
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -1095,7 +1138,10 @@ def _reduce_finish(n_flow, params, chunk_start, Fb, Tb, F, T, inv_mass, inv_iner
     step's opening half kick and drift (as _kick_drift), so the step needs two parallel
     regions instead of three.
 
-    Returns (alarm, moved) as _verdict.
+    Returns (alarm, moved) as _verdict. With ``drift`` it does not store acc, alpha (48 bytes a
+    particle that nothing reads before the next pass overwrites them, but a list build's
+    one-drift check, renumber and the checkpoint: run_steps recomputes them from F, T with
+    _acc_from_forces before those; the same bytes).
 
     This pass streams ~300 bytes a particle, and two threads do not stream twice as fast
     (issue 3), so it does what it must and no more: rows outside [chunk_start[1], the highest
@@ -1149,10 +1195,11 @@ def _reduce_finish(n_flow, params, chunk_start, Fb, Tb, F, T, inv_mass, inv_iner
             T[i, 0] = tx
             T[i, 1] = ty
             T[i, 2] = tz
-        _finish_one(True, i, fx, fy, fz, tx, ty, tz, dt, h, gx, gy, gz,
-                    inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, frame, disp2, kick)
+        ax, ay, az, b0, b1, b2 = _finish_one(True, i, fx, fy, fz, tx, ty, tz, dt, h, gx, gy, gz, inv_mass,
+                                             inv_inertia, pos, vel, omega, acc, alpha, x_ref, frame, disp2,
+                                             kick, not drift)
         if drift:
-            _kick_drift_one(True, i, pos, vel, omega, acc, alpha, dt, h)
+            _kick_drift_from(i, pos, vel, omega, ax, ay, az, b0, b1, b2, dt, h)
         d = disp2[i]
         dsum += d
         dmax = max(dmax, d)
@@ -1378,6 +1425,8 @@ def run_steps(n_steps, model, serial, pos, vel, omega, radius, inv_mass, inv_ine
             if not last:
                 istate[I_SINCE] += 1
         istate[I_STEP] += 1
+        if drift_next and (alarms != 0 or moved > 0):   # the fused pass did not store acc, alpha
+            _acc_from_forces(n_flow, params, F, T, inv_mass, inv_inertia, acc, alpha)
         if alarms == 0:   # judged in the closing pass: no serial scan between the parallel regions
             if moved > 0:
                 istate[I_REBUILD] = 1
