@@ -14,7 +14,7 @@ cache it), whose ``Engine`` steps the other engines::
 STATE: a LAMMPS data file of a settled flowing state (``dem_throughput.py --save-state``).
 The two versions need only share the ``Engine`` constructor and ``step``. Prints each
 version's median time per step, the median block ratio, and whether the two ended with the
-same bytes.
+same bytes (every state array a checkpoint holds, the springs and the neighbour list).
 """
 
 from __future__ import annotations
@@ -35,7 +35,8 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 
-ENGINE_FILES = ("engine.py", "_kernels.py", "_atomic.py", "errors.py")   # engine.py and what it imports
+# engine.py and what it imports, at any revision (_atomic.py: branch try/dynamic-claims)
+ENGINE_FILES = ("engine.py", "_kernels.py", "_atomic.py", "errors.py")
 
 
 def engine_at(rev, where):
@@ -101,8 +102,11 @@ def main(argv=None):
         print(f"  {name:>12}: median {np.median(t):7.1f} us/step ({n_flow / np.median(t) * 1e6:.3g} particle-steps/s; "
               f"blocks {t.min():.0f}-{t.max():.0f}); median block ratio to the working tree {np.median(t / base):.3f}")
     first, second = engines.values()
-    same = all(np.array_equal(getattr(first, k), getattr(second, k)) for k in ("pos", "vel", "omega"))
-    print(f"  same bytes at the end: {same}")
+    names = [k for k in dem.engine.STATE_ARRAYS + ("hist", "nl_start", "nl_j")
+             if isinstance(getattr(second, k, None), np.ndarray)]   # the state both versions keep
+    differ = [k for k in names if not np.array_equal(getattr(first, k), getattr(second, k))]
+    print(f"  same bytes at the end: {not differ}" + (f" (differ: {', '.join(differ)})" if differ else
+                                                      f" ({len(names)} state arrays compared)"))
 
 
 if __name__ == "__main__":

@@ -218,6 +218,8 @@ def main(argv=None):
     ap.add_argument("--settle", type=int, default=100000, help="steps to settle with our DEM if no --state (100000)")
     ap.add_argument("--steps", type=int, default=5000, help="timed steps per code (5000)")
     ap.add_argument("--repeat", type=int, default=2, help="alternate the codes this many times (2)")
+    ap.add_argument("--blocks", type=int, default=20,
+                    help="then our DEM on 1 and 2 threads alternated in this many blocks of 250 steps (20; 0: skip)")
     ap.add_argument("--peers", default=str(ROOT.parent / "shared" / "peers"), help="folder of in.chute_seg and gen_init.py")
     ap.add_argument("--lmp", default=shutil.which("lmp") or "lmp", help="LAMMPS binary (pip install 'lammps[mpi]')")
     ap.add_argument("--model", default="friction", help="contact model for our DEM (friction)")
@@ -306,6 +308,19 @@ def main(argv=None):
             print(f"  trivially parallel loop, 2 threads: {ideal[-1]:.2f}x; streaming loop {stream[-1]:.2f}x",
                   flush=True)
 
+    blocks = []   # our DEM's 1-thread over 2-thread time, block by block (back to back: drift cancels)
+    if max_thr > 1 and a.blocks > 0:
+        pair = {thr: engine_from_state(types, diam, x, v, w, box, thr, scene, a.numbering) for thr in (1, 2)}
+        for e in pair.values():
+            e.step(200)
+        for blk in range(a.blocks):
+            t = {}
+            for thr in ((1, 2) if blk % 2 == 0 else (2, 1)):
+                t0 = time.perf_counter()
+                pair[thr].step(250)
+                t[thr] = time.perf_counter() - t0
+            blocks.append(t[1] / t[2])
+
     def ratio(num, den, table=res):
         """Median over repetitions of the ratio within each one (the runs were back to back)."""
         if num not in table or den not in table:
@@ -324,6 +339,10 @@ def main(argv=None):
               f"LAMMPS on 2 MPI ranks {ratio('LAMMPS 2', 'LAMMPS 1'):.2f}; "
               f"a trivially parallel loop {np.median(ideal):.2f} (what the machine gives), a loop streaming "
               f"the DEM's working set through two regions a pass {np.median(stream):.2f}")
+        if blocks:
+            q1, q3 = np.percentile(blocks, [25, 75])
+            print(f"  segcal on 2 threads against 1, alternated in {len(blocks)} blocks of 250 steps: median block "
+                  f"ratio {np.median(blocks):.2f} (quartiles {q1:.2f}-{q3:.2f})")
         # the host's own two-core speedup varies from run to run (1.2-2.0x seen): the DEM's against
         # what the host gave in the same repetition (noisy too: they are timed seconds apart)
         share = [s2 / s1 / c for s1, s2, c in zip(res["segcal 1"], res["segcal 2"], ideal)]
