@@ -915,15 +915,34 @@ def _forces_rot_chunks(store, fric, chunks, pos, vel, omega, radius, n_flow, par
 
 # ----------------------------------------------------------------------------- integration
 @njit(cache=True, error_model="numpy", inline="always")
+def _kick_drift_from(rot, i, pos, vel, omega, ax, ay, az, bx, by, bz, dt, h):
+    """The opening half kick and the drift of particle i with its accelerations (a, and b for
+    the spin) given: read from acc, alpha (_kick_drift_one), or straight from the fused closing
+    pass, which stores those only when they will be read (_finish_one)."""
+    v = vel[i, 0] + h * ax
+    vel[i, 0] = v
+    pos[i, 0] = pos[i, 0] + dt * v
+    v = vel[i, 1] + h * ay
+    vel[i, 1] = v
+    pos[i, 1] = pos[i, 1] + dt * v
+    v = vel[i, 2] + h * az
+    vel[i, 2] = v
+    pos[i, 2] = pos[i, 2] + dt * v
+    if rot:
+        omega[i, 0] = omega[i, 0] + h * bx
+        omega[i, 1] = omega[i, 1] + h * by
+        omega[i, 2] = omega[i, 2] + h * bz
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def _kick_drift_one(rot, i, pos, vel, omega, acc, alpha, dt, h):
     """The opening half kick and the drift of particle i."""
-    for c in range(3):
-        v = vel[i, c] + h * acc[i, c]
-        vel[i, c] = v
-        pos[i, c] = pos[i, c] + dt * v
+    bx = by = bz = 0.0
     if rot:
-        for c in range(3):
-            omega[i, c] = omega[i, c] + h * alpha[i, c]
+        bx = alpha[i, 0]
+        by = alpha[i, 1]
+        bz = alpha[i, 2]
+    _kick_drift_from(rot, i, pos, vel, omega, acc[i, 0], acc[i, 1], acc[i, 2], bx, by, bz, dt, h)
 
 
 @njit(cache=True, error_model="numpy", parallel=True)
@@ -934,21 +953,17 @@ def _kick_drift(rot, pos, vel, omega, acc, alpha, n_flow, dt):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _kick_drift_from(i, pos, vel, omega, ax, ay, az, bx, by, bz, dt, h):
-    """_kick_drift_one of a rotating particle with its accelerations given (not read from acc,
-    alpha: the fused closing pass stores those only when they will be read, see _finish_one)."""
-    v = vel[i, 0] + h * ax
-    vel[i, 0] = v
-    pos[i, 0] = pos[i, 0] + dt * v
-    v = vel[i, 1] + h * ay
-    vel[i, 1] = v
-    pos[i, 1] = pos[i, 1] + dt * v
-    v = vel[i, 2] + h * az
-    vel[i, 2] = v
-    pos[i, 2] = pos[i, 2] + dt * v
-    omega[i, 0] = omega[i, 0] + h * bx
-    omega[i, 1] = omega[i, 1] + h * by
-    omega[i, 2] = omega[i, 2] + h * bz
+def _accelerations(rot, i, fx, fy, fz, tx, ty, tz, gx, gy, gz, inv_mass, inv_inertia):
+    """Particle i's linear and angular accelerations from its total force and torque (the
+    angular ones 0 for the normal model)."""
+    im = inv_mass[i]
+    b0 = b1 = b2 = 0.0
+    if rot:
+        ii = inv_inertia[i]
+        b0 = tx * ii
+        b1 = ty * ii
+        b2 = tz * ii
+    return fx * im + gx, fy * im + gy, fz * im + gz, b0, b1, b2
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -956,10 +971,7 @@ def _finish_one(rot, i, fx, fy, fz, tx, ty, tz, dt, h, gx, gy, gz, inv_mass, inv
                 acc, alpha, x_ref, frame, disp2, kick, keep=True):
     """Particle i's accelerations (returned; stored in acc, alpha if ``keep``), closing half
     kick and disp2."""
-    im = inv_mass[i]
-    ax = fx * im + gx
-    ay = fy * im + gy
-    az = fz * im + gz
+    ax, ay, az, b0, b1, b2 = _accelerations(rot, i, fx, fy, fz, tx, ty, tz, gx, gy, gz, inv_mass, inv_inertia)
     if keep:
         acc[i, 0] = ax
         acc[i, 1] = ay
@@ -970,12 +982,7 @@ def _finish_one(rot, i, fx, fy, fz, tx, ty, tz, dt, h, gx, gy, gz, inv_mass, inv
     vel[i, 0] = vx
     vel[i, 1] = vy
     vel[i, 2] = vz
-    b0 = b1 = b2 = 0.0
     if rot:
-        ii = inv_inertia[i]
-        b0 = tx * ii
-        b1 = ty * ii
-        b2 = tz * ii
         if keep:
             alpha[i, 0] = b0
             alpha[i, 1] = b1
@@ -994,21 +1001,16 @@ def _finish_one(rot, i, fx, fy, fz, tx, ty, tz, dt, h, gx, gy, gz, inv_mass, inv
 
 @njit(cache=True, error_model="numpy", parallel=True)
 def _acc_from_forces(n_flow, params, F, T, inv_mass, inv_inertia, acc, alpha):
-    """acc, alpha from the totals F, T, with _finish_one's arithmetic (so the same bytes), after
-    a fused closing pass that did not store them (run_steps: before a list build, which reads
-    acc, and on an alarm)."""
+    """acc, alpha of a rotating model from the totals F, T (_accelerations, as _finish_one: the
+    same bytes), after a fused closing pass that did not store them (run_steps: before a list
+    build, which reads acc, and on an alarm)."""
     gx = params[P_GX]
     gy = params[P_GY]
     gz = params[P_GZ]
     for i in prange(n_flow):
-        im = inv_mass[i]
-        acc[i, 0] = F[i, 0] * im + gx
-        acc[i, 1] = F[i, 1] * im + gy
-        acc[i, 2] = F[i, 2] * im + gz
-        ii = inv_inertia[i]
-        alpha[i, 0] = T[i, 0] * ii
-        alpha[i, 1] = T[i, 1] * ii
-        alpha[i, 2] = T[i, 2] * ii
+        (acc[i, 0], acc[i, 1], acc[i, 2], alpha[i, 0], alpha[i, 1],
+         alpha[i, 2]) = _accelerations(True, i, F[i, 0], F[i, 1], F[i, 2], T[i, 0], T[i, 1], T[i, 2], gx, gy, gz,
+                                       inv_mass, inv_inertia)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -1199,7 +1201,7 @@ def _reduce_finish(n_flow, params, chunk_start, Fb, Tb, F, T, inv_mass, inv_iner
                                              inv_inertia, pos, vel, omega, acc, alpha, x_ref, frame, disp2,
                                              kick, not drift)
         if drift:
-            _kick_drift_from(i, pos, vel, omega, ax, ay, az, b0, b1, b2, dt, h)
+            _kick_drift_from(True, i, pos, vel, omega, ax, ay, az, b0, b1, b2, dt, h)
         d = disp2[i]
         dsum += d
         dmax = max(dmax, d)
