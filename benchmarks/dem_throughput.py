@@ -146,28 +146,34 @@ def run_lammps(lmp, peers, workdir, datafile, scene_prefix, nsteps, np_ranks=1):
     return loop, loop * min(cpu_share, 1.0) * np_ranks
 
 
-def two_thread_speedup(run, blocks=5):
-    """Median over ``blocks`` of the time of ``run()`` on 1 thread over its time on 2, the two
-    timed back to back in alternating order (the host's drift then cancels in each ratio)."""
+def block_ratios(run, blocks=5):
+    """The time of ``run(1)`` over that of ``run(2)`` (one call each on 1 and 2 Numba threads,
+    back to back in alternating order, so the host's drift cancels in each ratio), ``blocks``
+    times, after one warm call of each."""
     import numba
 
     before = numba.get_num_threads()
     ratios = []
     try:
-        for thr in (1, 2):   # compile and warm
+        for thr in (1, 2):
             numba.set_num_threads(thr)
-            run()
+            run(thr)
         for blk in range(blocks):
             t = {}
             for thr in ((1, 2) if blk % 2 == 0 else (2, 1)):
                 numba.set_num_threads(thr)
                 t0 = time.perf_counter()
-                run()
+                run(thr)
                 t[thr] = time.perf_counter() - t0
             ratios.append(t[1] / t[2])
     finally:
         numba.set_num_threads(before)
-    return float(np.median(ratios))
+    return ratios
+
+
+def two_thread_speedup(run, blocks=5):
+    """Median of :func:`block_ratios` of ``run()``."""
+    return float(np.median(block_ratios(lambda thr: run(), blocks)))
 
 
 def parallel_ceiling(n=12_000_000):
@@ -311,15 +317,7 @@ def main(argv=None):
     blocks = []   # our DEM's 1-thread over 2-thread time, block by block (back to back: drift cancels)
     if max_thr > 1 and a.blocks > 0:
         pair = {thr: engine_from_state(types, diam, x, v, w, box, thr, scene, a.numbering) for thr in (1, 2)}
-        for e in pair.values():
-            e.step(200)
-        for blk in range(a.blocks):
-            t = {}
-            for thr in ((1, 2) if blk % 2 == 0 else (2, 1)):
-                t0 = time.perf_counter()
-                pair[thr].step(250)
-                t[thr] = time.perf_counter() - t0
-            blocks.append(t[1] / t[2])
+        blocks = block_ratios(lambda thr: pair[thr].step(250), a.blocks)   # (each engine sets its threads)
 
     def ratio(num, den, table=res):
         """Median over repetitions of the ratio within each one (the runs were back to back)."""
