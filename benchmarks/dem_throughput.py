@@ -146,39 +146,42 @@ def run_lammps(lmp, peers, workdir, datafile, scene_prefix, nsteps, np_ranks=1):
     return loop, loop * min(cpu_share, 1.0) * np_ranks
 
 
-def block_ratios(run, blocks=5):
-    """The time of ``run(1)`` over that of ``run(2)`` (one call each on 1 and 2 Numba threads,
-    back to back in alternating order, so the host's drift cancels in each ratio), ``blocks``
-    times, after one warm call of each."""
+def interleaved_ratios(runs, rounds=5):
+    """For each named ``run(thr)`` of ``runs``: the time of ``run(1)`` over that of ``run(2)``
+    (on 1 and 2 Numba threads, back to back in alternating order, so the host's drift cancels in
+    each ratio), ``rounds`` times, every run once a round, so that the runs' ratios of one round
+    saw the same host; after one warm call of each. Returns {name: [ratio per round]}."""
     import numba
 
     before = numba.get_num_threads()
-    ratios = []
+    ratios = {name: [] for name in runs}
     try:
-        for thr in (1, 2):
-            numba.set_num_threads(thr)
-            run(thr)
-        for blk in range(blocks):
-            t = {}
-            for thr in ((1, 2) if blk % 2 == 0 else (2, 1)):
+        for run in runs.values():
+            for thr in (1, 2):
                 numba.set_num_threads(thr)
-                t0 = time.perf_counter()
                 run(thr)
-                t[thr] = time.perf_counter() - t0
-            ratios.append(t[1] / t[2])
+        for rnd in range(rounds):
+            for name, run in runs.items():
+                t = {}
+                for thr in ((1, 2) if rnd % 2 == 0 else (2, 1)):
+                    numba.set_num_threads(thr)
+                    t0 = time.perf_counter()
+                    run(thr)
+                    t[thr] = time.perf_counter() - t0
+                ratios[name].append(t[1] / t[2])
     finally:
         numba.set_num_threads(before)
     return ratios
 
 
 def two_thread_speedup(run, blocks=5):
-    """Median of :func:`block_ratios` of ``run()``."""
-    return float(np.median(block_ratios(lambda thr: run(), blocks)))
+    """Median of :func:`interleaved_ratios` of ``run(thr)`` alone."""
+    return float(np.median(interleaved_ratios({"run": run}, blocks)["run"]))
 
 
-def parallel_ceiling(n=12_000_000):
-    """Speedup of a trivially parallel Numba loop (no memory traffic, no shared data) on 2
-    threads against 1: the most any threaded code can get from this machine right now."""
+def trivial_loop(n=12_000_000):
+    """``run(thr)`` of a trivially parallel Numba loop (no memory traffic, no shared data): on 2
+    threads against 1, the most any threaded code can get from this machine at that moment."""
     from numba import njit, prange  # main() imported dem first, which set GOMP_SPINCOUNT
 
     @njit(parallel=True)
@@ -191,14 +194,14 @@ def parallel_ceiling(n=12_000_000):
             out[c] = acc
         return out
 
-    return two_thread_speedup(lambda: work(n, 2))
+    return lambda thr: work(n, 2)
 
 
-def streaming_ceiling(n_rows, n_pass=400):
-    """Speedup on 2 threads against 1 of a loop shaped like the DEM's step without its contacts:
-    two parallel regions a pass over ``n_rows`` rows of 320 bytes read and 96 written (the
-    closing pass's traffic; the state fits in cache as the DEM's does). What the machine gives
-    threaded code that streams its state and meets at barriers, measured in the same minute."""
+def streaming_loop(n_rows, n_pass=400):
+    """``run(thr)`` of a loop shaped like the DEM's step without its contacts: two parallel
+    regions a pass over ``n_rows`` rows of 320 bytes read and 96 written (the closing pass's
+    traffic; the state fits in cache as the DEM's does): what the machine gives threaded code
+    that streams its state and meets at barriers."""
     from numba import njit, prange
 
     @njit(parallel=True)
@@ -215,7 +218,30 @@ def streaming_ceiling(n_rows, n_pass=400):
 
     a = np.random.default_rng(0).random((n_rows, 40))
     b = np.zeros((n_rows, 12))
-    return two_thread_speedup(lambda: passes(a, b, n_pass))
+    return lambda thr: passes(a, b, n_pass)
+
+
+def print_rounds(rounds):
+    """The 2-thread speedups of :func:`interleaved_ratios` over rounds of our DEM (blocks of 250
+    steps), the trivially parallel loop and the streaming loop: each one's median and quartiles,
+    our DEM's against the loop's of the same round (the host moves both within a minute), and
+    our DEM's in the rounds where the host gave the loop two cores (>= 1.9x)."""
+    from scipy.stats import spearmanr
+
+    dem_r, loop_r = np.array(rounds["segcal"]), np.array(rounds["loop"])
+    print(f"  2 threads against 1 in {len(dem_r)} interleaved rounds (each round: segcal 250 steps, the trivially "
+          "parallel loop, the streaming loop; 1 and 2 threads back to back):")
+    for name, label in (("segcal", "segcal"), ("loop", "trivially parallel loop"), ("stream", "streaming loop")):
+        q1, q2, q3 = np.percentile(rounds[name], [25, 50, 75])
+        print(f"    {label}: median {q2:.2f} (quartiles {q1:.2f}-{q3:.2f})")
+    share = dem_r / loop_r
+    rho = spearmanr(dem_r, loop_r)[0] if len(dem_r) > 2 else float("nan")
+    print(f"    segcal's speedup / the loop's in the same round: median {np.median(share):.2f} (1.8x on a host that "
+          f"gives 2.0x is 0.90); rank correlation of the two over rounds {rho:.2f}")
+    full = dem_r[loop_r >= 1.9]
+    print(f"    in the {len(full)} round(s) where the loop got >= 1.9x: segcal "
+          + (f"median {np.median(full):.2f} ({full.min():.2f}-{full.max():.2f})" if len(full) else "-")
+          + "   (target >= 1.8)")
 
 
 def main(argv=None):
@@ -225,7 +251,8 @@ def main(argv=None):
     ap.add_argument("--steps", type=int, default=5000, help="timed steps per code (5000)")
     ap.add_argument("--repeat", type=int, default=2, help="alternate the codes this many times (2)")
     ap.add_argument("--blocks", type=int, default=20,
-                    help="then our DEM on 1 and 2 threads alternated in this many blocks of 250 steps (20; 0: skip)")
+                    help="then this many rounds of our DEM's 1- and 2-thread blocks of 250 steps, each beside the "
+                         "two reference loops' (20; 0: skip)")
     ap.add_argument("--peers", default=str(ROOT.parent / "shared" / "peers"), help="folder of in.chute_seg and gen_init.py")
     ap.add_argument("--lmp", default=shutil.which("lmp") or "lmp", help="LAMMPS binary (pip install 'lammps[mpi]')")
     ap.add_argument("--model", default="friction", help="contact model for our DEM (friction)")
@@ -309,15 +336,17 @@ def main(argv=None):
             print(f"  LAMMPS granular, {ranks} MPI rank(s): {res[key][-1]:.3g} particle-steps/s wall, "
                   f"{cpu[key][-1]:.3g} per CPU-second", flush=True)
         if max_thr > 1:
-            ideal.append(parallel_ceiling())
-            stream.append(streaming_ceiling(n_flow))
+            ideal.append(two_thread_speedup(trivial_loop()))
+            stream.append(two_thread_speedup(streaming_loop(n_flow)))
             print(f"  trivially parallel loop, 2 threads: {ideal[-1]:.2f}x; streaming loop {stream[-1]:.2f}x",
                   flush=True)
 
-    blocks = []   # our DEM's 1-thread over 2-thread time, block by block (back to back: drift cancels)
+    # our DEM's 1-thread over 2-thread time block by block, each round beside the two loops'
+    rounds = {}
     if max_thr > 1 and a.blocks > 0:
         pair = {thr: engine_from_state(types, diam, x, v, w, box, thr, scene, a.numbering) for thr in (1, 2)}
-        blocks = block_ratios(lambda thr: pair[thr].step(250), a.blocks)   # (each engine sets its threads)
+        rounds = interleaved_ratios({"segcal": lambda thr: pair[thr].step(250),   # (each engine sets its threads)
+                                     "loop": trivial_loop(3_000_000), "stream": streaming_loop(n_flow)}, a.blocks)
 
     def ratio(num, den, table=res):
         """Median over repetitions of the ratio within each one (the runs were back to back)."""
@@ -337,15 +366,8 @@ def main(argv=None):
               f"LAMMPS on 2 MPI ranks {ratio('LAMMPS 2', 'LAMMPS 1'):.2f}; "
               f"a trivially parallel loop {np.median(ideal):.2f} (what the machine gives), a loop streaming "
               f"the DEM's working set through two regions a pass {np.median(stream):.2f}")
-        if blocks:
-            q1, q3 = np.percentile(blocks, [25, 75])
-            print(f"  segcal on 2 threads against 1, alternated in {len(blocks)} blocks of 250 steps: median block "
-                  f"ratio {np.median(blocks):.2f} (quartiles {q1:.2f}-{q3:.2f})")
-        # the host's own two-core speedup varies from run to run (1.2-2.0x seen): the DEM's against
-        # what the host gave in the same repetition (noisy too: they are timed seconds apart)
-        share = [s2 / s1 / c for s1, s2, c in zip(res["segcal 1"], res["segcal 2"], ideal)]
-        print(f"  segcal's 2-thread speedup / the trivially parallel loop's, median: {np.median(share):.2f} "
-              f"({', '.join(f'{x:.2f}' for x in share)}; 1.8x on a machine that gives 2.0x is 0.90)")
+        if rounds:
+            print_rounds(rounds)
         print(f"  segcal 2 threads / LAMMPS 2 ranks: {ratio('segcal 2', 'LAMMPS 2'):.2f} wall-clock")
         print(f"  2-thread work efficiency (1-thread CPU time / 2-thread CPU time): "
               f"{ratio('segcal 2', 'segcal 1', cpu):.2f}")
