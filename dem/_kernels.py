@@ -265,10 +265,15 @@ def _carry_history(n_flow, old_start, old_j, old_hist, nl_start, nl_j, hist):
 
 @njit(cache=True, error_model="numpy")
 def _build_reverse(n_flow, nl_start, nl_j, rev_start, rev_pair):
-    """For each flowing j, the pairs where it is the second particle (ascending pair index)."""
+    """For each flowing j, the pairs where it is the second particle (ascending pair index).
+    Only the normal model's threaded closing pass reads it (_gather_finish); the rotating models
+    sum by Newton's third law and keep a one-entry ``rev_pair`` (Engine._alloc): nothing to
+    build then."""
+    m = nl_start[n_flow]
+    if rev_pair.shape[0] < m:
+        return
     for p in range(n_flow + 1):
         rev_start[p] = 0
-    m = nl_start[n_flow]
     for k in range(m):
         j = nl_j[k]
         if j < n_flow:
@@ -1067,10 +1072,11 @@ def _finish(rot, n_flow, params, F, T, inv_mass, inv_inertia, pos, vel, omega, a
 
 
 @njit(cache=True, error_model="numpy", parallel=True)
-def _gather_finish(rot, n_flow, params, nl_start, pf, pti, ptj, touch, rev_start, rev_pair, wall_f, wall_t,
-                   F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, frame, disp2, ovr, kick):
-    """_gather and _finish in one pass over the particles (the threaded path). Returns (alarm,
-    moved) as _verdict."""
+def _gather_finish(n_flow, params, nl_start, pf, touch, rev_start, rev_pair, wall_f, F, inv_mass, inv_inertia, pos,
+                   vel, omega, acc, alpha, x_ref, frame, disp2, ovr, kick):
+    """The normal model's threaded closing pass: each particle gathers its pair forces (pairs
+    where it is j, by the reverse index, then its own row, then the wall: the serial pass's
+    order, so the same bytes) and _finish_one. Returns (alarm, moved) as _verdict."""
     dt = params[P_DT]
     h = 0.5 * dt
     gx = params[P_GX]
@@ -1085,44 +1091,22 @@ def _gather_finish(rot, n_flow, params, nl_start, pf, pti, ptj, touch, rev_start
         fx = 0.0
         fy = 0.0
         fz = 0.0
-        tx = 0.0
-        ty = 0.0
-        tz = 0.0
         for q in range(rev_start[i], rev_start[i + 1]):
             k = rev_pair[q]
             if touch[k]:
                 fx -= pf[k, 0]
                 fy -= pf[k, 1]
                 fz -= pf[k, 2]
-                if rot:
-                    tx += ptj[k, 0]
-                    ty += ptj[k, 1]
-                    tz += ptj[k, 2]
         for k in range(nl_start[i], nl_start[i + 1]):
             if touch[k]:
                 fx += pf[k, 0]
                 fy += pf[k, 1]
                 fz += pf[k, 2]
-                if rot:
-                    tx += pti[k, 0]
-                    ty += pti[k, 1]
-                    tz += pti[k, 2]
-        if rot:
-            fx += wall_f[i, 0]
-            fy += wall_f[i, 1]
-            fz += wall_f[i, 2]
-            tx += wall_t[i, 0]
-            ty += wall_t[i, 1]
-            tz += wall_t[i, 2]
-            T[i, 0] = tx
-            T[i, 1] = ty
-            T[i, 2] = tz
-        else:
-            fz += wall_f[i, 2]
+        fz += wall_f[i, 2]
         F[i, 0] = fx
         F[i, 1] = fy
         F[i, 2] = fz
-        _finish_one(rot, i, fx, fy, fz, tx, ty, tz, dt, h, gx, gy, gz,
+        _finish_one(False, i, fx, fy, fz, 0.0, 0.0, 0.0, dt, h, gx, gy, gz,
                     inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, frame, disp2, kick)
         d = disp2[i]
         dsum += d
@@ -1260,7 +1244,7 @@ def _set_chunks(n_flow, nl_start, nl_j, x_ref, pos, radius, params, chunk_start)
 
 @njit(cache=True, error_model="numpy")
 def _forces(model, serial, store, pos, vel, omega, radius, n_flow, params, nl_start, nl_j, hist, wall_hist,
-            pf, pti, ptj, touch, rev_start, rev_pair, F, T, wall_f, wall_t, ovr, ovk, chunk_start, Fb, Tb):
+            pf, touch, F, T, wall_f, wall_t, ovr, ovk, chunk_start, Fb, Tb):
     """Contact forces. Rotating models: the chunked Newton-3 pass (one chunk per thread; one
     thread gives the totals F, T directly). Normal model: serial, the totals by Newton's third
     law; threaded, per-pair forces for _gather_finish. Each particle's sum has the same terms in
@@ -1278,7 +1262,7 @@ def _forces(model, serial, store, pos, vel, omega, radius, n_flow, params, nl_st
 
 
 @njit(cache=True, error_model="numpy")
-def _close(rot, serial, n_flow, params, nl_start, pf, pti, ptj, touch, rev_start, rev_pair, wall_f, wall_t,
+def _close(rot, serial, n_flow, params, nl_start, pf, touch, rev_start, rev_pair, wall_f, wall_t,
            F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, frame, disp2, ovr, kick, chunk_start,
            Fb, Tb, drift=False):
     """The step's closing half kick; ``drift`` (threaded rotating models only) fuses the next
@@ -1290,8 +1274,8 @@ def _close(rot, serial, n_flow, params, nl_start, pf, pti, ptj, touch, rev_start
     if rot:
         return _reduce_finish(n_flow, params, chunk_start, Fb, Tb, F, T, inv_mass, inv_inertia, pos, vel, omega,
                               acc, alpha, x_ref, frame, disp2, ovr, kick, drift)
-    return _gather_finish(rot, n_flow, params, nl_start, pf, pti, ptj, touch, rev_start, rev_pair, wall_f, wall_t,
-                          F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, frame, disp2, ovr, kick)
+    return _gather_finish(n_flow, params, nl_start, pf, touch, rev_start, rev_pair, wall_f, F, inv_mass, inv_inertia,
+                          pos, vel, omega, acc, alpha, x_ref, frame, disp2, ovr, kick)
 
 
 @njit(cache=True, error_model="numpy")
@@ -1336,14 +1320,14 @@ def _checks(n_flow, params, frame, pos, radius, nl_start, nl_j, ovr, ovk, disp2,
 
 @njit(cache=True, error_model="numpy")
 def prime(model, serial, pos, vel, omega, radius, inv_mass, inv_inertia, n_flow, params,
-          nl_start, nl_j, hist, wall_hist, rev_start, rev_pair, pf, pti, ptj, touch, F, T,
+          nl_start, nl_j, hist, wall_hist, rev_start, rev_pair, pf, touch, F, T,
           wall_f, wall_t, ovr, ovk, acc, alpha, x_ref, frame, disp2, istate, info, chunk_start, Fb, Tb):
     """Forces and accelerations of the current state (no kick), before the first step."""
     _set_chunks(n_flow, nl_start, nl_j, x_ref, pos, radius, params, chunk_start)
     _set_limit(frame, params, istate[I_SINCE])
     _forces(model, serial, True, pos, vel, omega, radius, n_flow, params, nl_start, nl_j, hist, wall_hist,
-            pf, pti, ptj, touch, rev_start, rev_pair, F, T, wall_f, wall_t, ovr, ovk, chunk_start, Fb, Tb)
-    _close(model != MODEL_NORMAL, serial, n_flow, params, nl_start, pf, pti, ptj, touch, rev_start, rev_pair,
+            pf, touch, F, T, wall_f, wall_t, ovr, ovk, chunk_start, Fb, Tb)
+    _close(model != MODEL_NORMAL, serial, n_flow, params, nl_start, pf, touch, rev_start, rev_pair,
            wall_f, wall_t, F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, frame, disp2, ovr, 0.0,
            chunk_start, Fb, Tb)
     return _checks(n_flow, params, frame, pos, radius, nl_start, nl_j, ovr, ovk, disp2, istate, info)
@@ -1352,7 +1336,7 @@ def prime(model, serial, pos, vel, omega, radius, inv_mass, inv_inertia, n_flow,
 @njit(cache=True, error_model="numpy")
 def run_steps(n_steps, model, serial, pos, vel, omega, radius, inv_mass, inv_inertia, n_flow, n_total, params,
               nl_start, nl_j, hist, wall_hist, rev_start, rev_pair, scratch_start, scratch_j, scratch_hist,
-              pf, pti, ptj, touch, F, T, wall_f, wall_t, ovr, ovk, acc, alpha, x_ref, frame, disp2, istate, info,
+              pf, touch, F, T, wall_f, wall_t, ovr, ovk, acc, alpha, x_ref, frame, disp2, istate, info,
               chunk_start, Fb, Tb, ids):
     """Advance ``n_steps`` Velocity-Verlet steps. Returns (status, steps done).
 
@@ -1417,9 +1401,9 @@ def run_steps(n_steps, model, serial, pos, vel, omega, radius, inv_mass, inv_ine
         _set_limit(frame, params, istate[I_SINCE])
         drift_next = fused and not last   # not inline in the call: too many arguments for numba then
         _forces(model, serial, last, pos, vel, omega, radius, n_flow, params, nl_start, nl_j,
-                hist, wall_hist, pf, pti, ptj, touch, rev_start, rev_pair, F, T, wall_f, wall_t, ovr, ovk,
+                hist, wall_hist, pf, touch, F, T, wall_f, wall_t, ovr, ovk,
                 chunk_start, Fb, Tb)
-        alarms, moved = _close(rot, serial, n_flow, params, nl_start, pf, pti, ptj, touch, rev_start, rev_pair,
+        alarms, moved = _close(rot, serial, n_flow, params, nl_start, pf, touch, rev_start, rev_pair,
                                wall_f, wall_t, F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref,
                                frame, disp2, ovr, 0.5 * dt, chunk_start, Fb, Tb, drift_next)
         if fused:

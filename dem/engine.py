@@ -129,21 +129,19 @@ class Engine:
     # ------------------------------------------------------------------ table
     def _alloc(self, cap, keep=0):
         """(Re)allocate the neighbour table with room for ``cap`` pairs, keeping ``keep`` entries."""
-        rot = self.model_code != K.MODEL_NORMAL
         fric = self.model_code == K.MODEL_FRICTION
+        normal = self.model_code == K.MODEL_NORMAL   # the reverse index and touch: its threaded gather only
         old = {}
         if keep:
-            old = {n: getattr(self, n)[:keep].copy() for n in ("nl_j", "hist", "pf", "pti", "ptj", "touch")}
+            old = {n: getattr(self, n)[:keep].copy() for n in ("nl_j", "hist", "pf", "touch")}
         self.cap = int(cap)
         self.nl_j = np.zeros(cap, np.int64)
-        self.rev_pair = np.zeros(cap, np.int64)
+        self.rev_pair = np.zeros(cap if normal else 1, np.int64)
         self.scratch_j = np.zeros(cap, np.int64)
         self.hist = np.zeros((cap if fric else 1, 3))
         self.scratch_hist = np.zeros((cap if fric else 1, 3))
         self.pf = np.zeros((cap, 3))
-        self.touch = np.zeros(cap, np.bool_)
-        self.pti = np.zeros((cap if rot else 1, 3))
-        self.ptj = np.zeros((cap if rot else 1, 3))
+        self.touch = np.zeros(cap if normal else 1, np.bool_)
         for n, a in old.items():
             getattr(self, n)[: len(a)] = a
 
@@ -182,7 +180,7 @@ class Engine:
             self._chunks(self._threads())
             st = K.prime(self.model_code, self._threads() == 1, self.pos, self.vel, self.omega, self.radius,
                          self.inv_mass, self.inv_inertia, self.n_flow, self.params, self.nl_start, self.nl_j,
-                         self.hist, self.wall_hist, self.rev_start, self.rev_pair, self.pf, self.pti, self.ptj,
+                         self.hist, self.wall_hist, self.rev_start, self.rev_pair, self.pf,
                          self.touch, self.F, self.T, self.wall_f, self.wall_t, self.ovr, self.ovk, self.acc,
                          self.alpha, self.x_ref, self.frame, self.disp2, self.istate, self.info, self.chunk_start,
                          self.Fb, self.Tb)
@@ -255,7 +253,7 @@ class Engine:
                                    self.radius, self.inv_mass, self.inv_inertia, self.n_flow, self.n_total,
                                    self.params, self.nl_start, self.nl_j, self.hist, self.wall_hist,
                                    self.rev_start, self.rev_pair, self.scratch_start, self.scratch_j,
-                                   self.scratch_hist, self.pf, self.pti, self.ptj, self.touch, self.F, self.T,
+                                   self.scratch_hist, self.pf, self.touch, self.F, self.T,
                                    self.wall_f, self.wall_t, self.ovr, self.ovk, self.acc, self.alpha,
                                    self.x_ref, self.frame, self.disp2, self.istate, self.info, self.chunk_start,
                                    self.Fb, self.Tb, self.ids)
@@ -359,9 +357,8 @@ class Engine:
         m = int(self.nl_start[self.n_flow])
         d = {n: getattr(self, n) for n in STATE_ARRAYS}
         d.update(istate=self.istate, nl_start=self.nl_start, nl_j=self.nl_j[:m], hist=self.hist[:m] if
-                 self.model_code == K.MODEL_FRICTION else self.hist[:0], pf=self.pf[:m], touch=self.touch[:m],
-                 pti=self.pti[:m] if self.model_code != K.MODEL_NORMAL else self.pti[:0],
-                 ptj=self.ptj[:m] if self.model_code != K.MODEL_NORMAL else self.ptj[:0])
+                 self.model_code == K.MODEL_FRICTION else self.hist[:0], pf=self.pf[:m],
+                 touch=self.touch[:m] if self.model_code == K.MODEL_NORMAL else self.touch[:0])
         return d
 
     def load_state(self, d: dict) -> None:
@@ -386,8 +383,6 @@ class Engine:
         if self.model_code == K.MODEL_FRICTION:
             self.hist[:m] = d["hist"]
         self.pf[:m] = d["pf"]
-        self.touch[:m] = d["touch"]
-        if self.model_code != K.MODEL_NORMAL:
-            self.pti[:m] = d["pti"]
-            self.ptj[:m] = d["ptj"]
+        if self.model_code == K.MODEL_NORMAL:   # (older checkpoints hold touch, pti, ptj of every model)
+            self.touch[:m] = d["touch"]
         K._build_reverse(self.n_flow, self.nl_start, self.nl_j, self.rev_start, self.rev_pair)

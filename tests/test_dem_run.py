@@ -131,6 +131,31 @@ def test_a_checkpoint_without_the_shear_frame_resumes(tmp_path):
 
 
 @pytest.mark.parametrize("model", ["friction", "normal"])
+def test_a_checkpoint_with_the_old_pair_arrays_resumes_to_the_same_bytes(model, tmp_path):
+    """Checkpoints from before 2026-12-24 also hold the pair torques ``pti``, ``ptj`` (never
+    read) and a contact flag per listed pair for every model (now the normal model's only):
+    they resume to the bytes of an uninterrupted run, and new checkpoints no longer hold them."""
+    scene = _tiny(model=model)
+    sim = dem.Simulation(scene, threads=2)
+    sim.step(150)
+    sim.save_checkpoint(tmp_path / "ck.h5")
+    with h5py.File(tmp_path / "ck.h5", "r+") as f:
+        assert "pti" not in f and "ptj" not in f
+        m = len(f["nl_j"])
+        assert len(f["touch"]) == (m if model == "normal" else 0)
+        for name in ("pti", "ptj"):
+            f.create_dataset(name, data=np.full((m, 3), 7.0))
+        if model != "normal":
+            del f["touch"]
+            f.create_dataset("touch", data=np.ones(m, np.bool_))
+    old = dem.Simulation.from_checkpoint(tmp_path / "ck.h5", threads=2)
+    old.step(150)
+    sim.step(150)
+    for name in ("positions", "velocities", "angular_velocities"):
+        assert getattr(old, name).tobytes() == getattr(sim, name).tobytes(), name
+
+
+@pytest.mark.parametrize("model", ["friction", "normal"])
 def test_same_seed_and_thread_count_give_the_same_bytes(model):
     scene = _tiny(model=model)
     runs = {}
