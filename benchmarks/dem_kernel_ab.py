@@ -104,7 +104,12 @@ def main(argv=None):
     first, second = engines.values()
     names = [k for k in dem.engine.STATE_ARRAYS + ("hist", "nl_start", "nl_j")
              if isinstance(getattr(second, k, None), np.ndarray)]   # the state both versions keep
-    differ = [k for k in names if not np.array_equal(getattr(first, k), getattr(second, k))]
+
+    def used(e, k):   # the neighbour table's slots in use (its size may differ between versions)
+        a = getattr(e, k)
+        return a[: int(e.nl_start[e.n_flow])] if k in ("hist", "nl_j") else a
+
+    differ = [k for k in names if not np.array_equal(used(first, k), used(second, k))]
     print(f"  same bytes at the end: {not differ}" + (f" (differ: {', '.join(differ)})" if differ else
                                                       f" ({len(names)} state arrays compared)"))
 

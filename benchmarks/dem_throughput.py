@@ -142,8 +142,11 @@ def run_lammps(lmp, peers, workdir, datafile, scene_prefix, nsteps, np_ranks=1):
     loop = float(m.group(1)) if m else wall
     m = re.search(r"([\d.]+)% CPU use", out.stdout)
     cpu_share = float(m.group(1)) / 100 if m else (cpu1.ru_utime - cpu0.ru_utime) / wall
+    # LAMMPS's own estimate of the arrays it allocated (per rank; avg over ranks), in bytes
+    m = re.search(r"Per MPI rank memory allocation \(min/avg/max\) = [\d.]+ \| ([\d.]+) \| [\d.]+ Mbytes", out.stdout)
+    mem = float(m.group(1)) * 2**20 * np_ranks if m else float("nan")
     # CPU seconds of the timed loop: loop wall time times the CPU share LAMMPS reports (per rank)
-    return loop, loop * min(cpu_share, 1.0) * np_ranks
+    return loop, loop * min(cpu_share, 1.0) * np_ranks, mem
 
 
 def interleaved_ratios(runs, rounds=5):
@@ -312,6 +315,7 @@ def main(argv=None):
     ideal = []  # speedup of a trivially parallel loop on 2 threads: what the machine gives
     stream = []  # ... and of a loop that streams the DEM's working set through two regions a pass
     mem = None
+    lmp_mem = {}   # ranks -> LAMMPS's estimate of its arrays, bytes (all ranks)
     for rep in range(a.repeat):
         for thr in range(1, max_thr + 1):
             e = engine_from_state(types, diam, x, v, w, box, thr, scene, a.numbering)
@@ -329,7 +333,7 @@ def main(argv=None):
                   f"{cpu[key][-1]:.3g} per CPU-second ({e.istate[2]} list builds, "
                   f"{e.istate[3] / n_flow:.2f} pairs per flowing particle)", flush=True)
         for ranks in ((1, 2) if have_mpi else (1,) if have_lmp else ()):
-            loop, loop_cpu = run_lammps(a.lmp, peers, work, str(state), "r2", a.steps, np_ranks=ranks)
+            loop, loop_cpu, lmp_mem[ranks] = run_lammps(a.lmp, peers, work, str(state), "r2", a.steps, np_ranks=ranks)
             key = f"LAMMPS {ranks}"
             res.setdefault(key, []).append(n_flow * a.steps / loop)
             cpu.setdefault(key, []).append(n_flow * a.steps / loop_cpu)
@@ -371,7 +375,10 @@ def main(argv=None):
         print(f"  segcal 2 threads / LAMMPS 2 ranks: {ratio('segcal 2', 'LAMMPS 2'):.2f} wall-clock")
         print(f"  2-thread work efficiency (1-thread CPU time / 2-thread CPU time): "
               f"{ratio('segcal 2', 'segcal 1', cpu):.2f}")
-    print(f"  memory: {mem:.0f} bytes per particle (segcal state + neighbour table)")
+    print(f"  memory: {mem:.0f} bytes per particle (segcal state + neighbour table)"
+          + (f"; LAMMPS (its own 'Per MPI rank memory allocation', summed over ranks) "
+             + ", ".join(f"{b / len(types):.0f} bytes per atom on {r} rank(s)" for r, b in sorted(lmp_mem.items()))
+             if lmp_mem else ""))
     shutil.rmtree(work, ignore_errors=True)
     return {k: max(v) for k, v in res.items()}
 

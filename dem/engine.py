@@ -24,6 +24,13 @@ STATE_ARRAYS = ("pos", "vel", "omega", "acc", "alpha", "x_ref", "frame", "disp2"
                 "wall_t", "F", "T", "ovr", "ovk", "ids")
 
 
+def _table_size(m):
+    """Slots of the neighbour table for ``m`` listed pairs: room for twice as many. (The first
+    guess, 16 a flowing particle, is ~5x the 3.35 the settled paper chute lists; kept, it was
+    44% of the engine's memory there: 1783 bytes a particle against 995 fitted.)"""
+    return 2 * m + 64
+
+
 class Engine:
     """Particles, contact law and neighbour lists of one simulation.
 
@@ -111,10 +118,11 @@ class Engine:
         self.nl_start = np.zeros(nf + 1, np.int64)
         self.rev_start = np.zeros(nf + 1, np.int64)
         self.scratch_start = np.zeros(nf + 1, np.int64)
-        self._alloc(max(64, 16 * nf))
+        self._alloc(max(64, 16 * nf))   # a first guess, fitted to the first list (_fit_table)
         self._chunks(1)
         if prime:
             self._rebuild(carry=False)
+            self._fit_table()
             self._prime()
 
     def _set_rows_constants(self):
@@ -153,6 +161,14 @@ class Engine:
             self.Fb = np.zeros(shape)
             self.Tb = np.zeros(shape)
             self.chunk_start = np.zeros(2 * n + 1, np.int64)   # row starts, then each chunk's highest cross row
+
+    def _fit_table(self):
+        """Shrink the neighbour table, after the first build, to _table_size of the pairs listed;
+        it grows again when a rebuild needs more (_grow). Its size does not change the bytes."""
+        m = int(self.nl_start[self.n_flow])
+        if self.cap > _table_size(m):
+            self._alloc(_table_size(m), keep=m)
+            K._build_reverse(self.n_flow, self.nl_start, self.nl_j, self.rev_start, self.rev_pair)
 
     def _grow(self, needed):
         m = int(self.nl_start[self.n_flow])
@@ -377,8 +393,8 @@ class Engine:
         self.istate[: len(d["istate"])] = d["istate"]
         self.nl_start[:] = d["nl_start"]
         m = int(self.nl_start[self.n_flow])
-        if m > self.cap:
-            self._alloc(int(m * 1.3) + 64)
+        if not m <= self.cap <= _table_size(m):
+            self._alloc(_table_size(m))
         self.nl_j[:m] = d["nl_j"]
         if self.model_code == K.MODEL_FRICTION:
             self.hist[:m] = d["hist"]
