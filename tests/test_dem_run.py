@@ -279,14 +279,19 @@ def test_a_fast_impact_at_a_fine_dt_blames_the_flow_not_dt():
 
 
 def test_a_full_neighbour_table_grows_without_changing_the_result():
+    # the engine fits its table to twice the first list's pairs; the table's size never
+    # changes the result, whether it has room to spare or must grow at a rebuild
     scene = dem.Scene.tiny(n_small=100)
     a = dem.Simulation(scene)
     b = dem.Simulation(scene)
     m = int(b.engine.nl_start[-1])
-    b.engine._alloc(m, keep=m)  # no room to spare: the next rebuild must grow it
+    assert m <= b.engine.cap <= 2 * m + 64
+    roomy = 20 * m + 64
+    a.engine._alloc(roomy, keep=m)   # room to spare: never grows
+    b.engine._alloc(m, keep=m)       # no room to spare: the next rebuild must grow it
     a.step(4000)
     b.step(4000)
-    assert b.engine.cap > m
+    assert a.engine.cap == roomy and b.engine.cap > m
     assert a.positions.tobytes() == b.positions.tobytes()
 
 
