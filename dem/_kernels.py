@@ -1264,7 +1264,7 @@ def _forces(model, serial, store, pos, vel, omega, radius, n_flow, params, nl_st
 @njit(cache=True, error_model="numpy")
 def _close(rot, serial, n_flow, params, nl_start, pf, touch, rev_start, rev_pair, wall_f, wall_t,
            F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, frame, disp2, ovr, kick, chunk_start,
-           Fb, Tb, drift=False):
+           Fb, Tb, drift):
     """The step's closing half kick; ``drift`` (threaded rotating models only) fuses the next
     step's opening half kick and drift into the same pass. Returns (alarm, moved) as
     _verdict (run _checks only on an alarm)."""
@@ -1325,11 +1325,14 @@ def prime(model, serial, pos, vel, omega, radius, inv_mass, inv_inertia, n_flow,
     """Forces and accelerations of the current state (no kick), before the first step."""
     _set_chunks(n_flow, nl_start, nl_j, x_ref, pos, radius, params, chunk_start)
     _set_limit(frame, params, istate[I_SINCE])
-    _forces(model, serial, True, pos, vel, omega, radius, n_flow, params, nl_start, nl_j, hist, wall_hist,
+    # a run-time bool, as run_steps passes (a literal True or an omitted argument would compile
+    # _forces and _close, with what they call, a second time: ~25 s of ~85 with an empty cache)
+    store = n_flow >= 0
+    _forces(model, serial, store, pos, vel, omega, radius, n_flow, params, nl_start, nl_j, hist, wall_hist,
             pf, touch, F, T, wall_f, wall_t, ovr, ovk, chunk_start, Fb, Tb)
     _close(model != MODEL_NORMAL, serial, n_flow, params, nl_start, pf, touch, rev_start, rev_pair,
            wall_f, wall_t, F, T, inv_mass, inv_inertia, pos, vel, omega, acc, alpha, x_ref, frame, disp2, ovr, 0.0,
-           chunk_start, Fb, Tb)
+           chunk_start, Fb, Tb, not store)
     return _checks(n_flow, params, frame, pos, radius, nl_start, nl_j, ovr, ovk, disp2, istate, info)
 
 
