@@ -291,8 +291,23 @@ def _build_reverse(n_flow, nl_start, nl_j, rev_start, rev_pair):
 
 @njit(cache=True, error_model="numpy")
 def _take(a, order, n):
-    """Rows 0 .. n - 1 of ``a`` put in ``order`` (row r gets old row order[r])."""
-    a[:n] = a[:n][order]
+    """Entries 0 .. n - 1 of the 1-d ``a`` put in ``order`` (entry r gets old entry order[r]).
+    Plain loops here and in _take_rows: ``a[:n] = a[:n][order]`` (fancy indexing) took ~5 s
+    longer to compile."""
+    old = a[:n].copy()
+    for r in range(n):
+        a[r] = old[order[r]]
+
+
+@njit(cache=True, error_model="numpy")
+def _take_rows(a, order, n):
+    """Rows 0 .. n - 1 of the (N, 3) ``a`` put in ``order``, as _take."""
+    old = a[:n].copy()
+    for r in range(n):
+        q = order[r]
+        a[r, 0] = old[q, 0]
+        a[r, 1] = old[q, 1]
+        a[r, 2] = old[q, 2]
 
 
 @njit(cache=True, error_model="numpy")
@@ -320,7 +335,7 @@ def renumber(n_flow, carry, pos, vel, omega, radius, inv_mass, inv_inertia, acc,
     if not moved:
         return False
     for a in (pos, vel, omega, acc, alpha, x_ref, wall_hist, wall_f, wall_t, F, T):
-        _take(a, order, n_flow)
+        _take_rows(a, order, n_flow)
     for a in (radius, inv_mass, inv_inertia, disp2, ovr):
         _take(a, order, n_flow)
     _take(ovk, order, n_flow)
