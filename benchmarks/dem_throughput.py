@@ -228,7 +228,8 @@ def print_rounds(rounds):
     """The 2-thread speedups of :func:`interleaved_ratios` over rounds of our DEM (blocks of 250
     steps), the trivially parallel loop and the streaming loop: each one's median and quartiles,
     our DEM's against the loop's of the same round (the host moves both within a minute), and
-    our DEM's in the rounds where the host gave the loop two cores (>= 1.9x)."""
+    our DEM's in the rounds where the loop got >= 1.9x (the host gave it two cores, or slowed its
+    one-thread block: a noisy selection)."""
     from scipy.stats import spearmanr
 
     dem_r, loop_r = np.array(rounds["segcal"]), np.array(rounds["loop"])
